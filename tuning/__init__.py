@@ -1,0 +1,1 @@
+"""Gradient-based tuning and identification built on jaxtrack's public API."""
