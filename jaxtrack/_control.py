@@ -1,0 +1,73 @@
+"""Active guidance: state feedback on the guide-unit actuators.
+
+An actuator acts in parallel with each guide spring, between the guide arm (body) and the
+sliding block, with the spring's sign convention: a positive force pushes the beam outward and
+the body inward (docs/model.md, "Actuators"). ``u = -K x`` on the four body states or on all 20
+plant states (track-relative, as eq. (11)), optionally saturated at ``u_max`` and delayed by a
+first-order lag ``tau``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+BODY_STATES = (0, 1, 2, 3)
+
+
+class Controller(eqx.Module):
+    """State-feedback guidance law ``u = -K x`` [N].
+
+    Attributes:
+        K: gain, shape (4, 4) on the body states ``[y_b, dy_b, phi_b, dphi_b]`` or (4, 20) on
+            all plant states, in SI units (N/m, N s/m, N/rad, N s/rad).
+        u_max: actuator force limit [N] (``inf``: none); a hard clip.
+        tau: first-order actuator time constant [s], used when ``lag`` is True.
+        lag: whether the actuator force is a state with ``tau du/dt = u_cmd - u`` (static).
+    """
+
+    K: Any
+    u_max: Any = float("inf")
+    tau: Any = 0.0
+    lag: bool = eqx.field(static=True, default=False)
+
+    def __check_init__(self) -> None:
+        shape = jnp.shape(self.K)
+        if len(shape) != 2 or shape[0] != 4 or shape[1] not in (4, 20):
+            raise ValueError(f"Controller.K must have shape (4, 4) or (4, 20), got {shape}")
+        try:
+            K = np.asarray(self.K, dtype=float)
+            u_max, tau = float(self.u_max), float(self.tau)
+        except Exception:  # traced (inside jit/grad/vmap): checked by the caller
+            return
+        if not np.all(np.isfinite(K)):
+            raise ValueError("Controller.K has non-finite entries (N/m, N s/m, N/rad, N s/rad)")
+        if not u_max > 0:
+            raise ValueError(f"Controller.u_max = {u_max} N must be positive (inf: no limit)")
+        if self.lag and not (tau > 0 and np.isfinite(tau)):
+            raise ValueError(f"Controller.tau = {tau} s must be positive and finite with lag")
+
+    @property
+    def n_states(self) -> int:
+        """Number of extra states (the actuator forces when lagged)."""
+        return 4 if self.lag else 0
+
+    def command(self, x_plant):
+        """Saturated commanded force ``clip(-K x, -u_max, u_max)`` [N], shape (4,)."""
+        x_fb = x_plant[:4] if self.K.shape[1] == 4 else x_plant
+        u = -(self.K @ x_fb)
+        return jnp.clip(u, -self.u_max, self.u_max)
+
+
+def actuator_force(controller: Controller | None, y):
+    """Actuator forces [N] and the derivative of the actuator states for the full state ``y``."""
+    if controller is None:
+        return jnp.zeros(4, y.dtype), jnp.zeros(0, y.dtype)
+    u_cmd = controller.command(y[:20])
+    if not controller.lag:
+        return u_cmd, jnp.zeros(0, y.dtype)
+    u = y[20:24]
+    return u, (u_cmd - u) / controller.tau

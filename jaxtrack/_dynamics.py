@@ -1,0 +1,197 @@
+"""The 10-DOF equations of motion of the guided vehicle and their outputs.
+
+One function, :func:`loads`, evaluates every force of the model from the state; the vector
+field (:func:`vector_field`) and the reported quantities (:func:`outputs`) are both built from
+it, so what is plotted is exactly what is integrated. The derivation, the sign conventions and
+every departure from the printed eqs. (5)-(8) are in docs/model.md (departures D1-D12 are cited
+by number in the comments).
+
+Frame: moving with the body C.G.'s station s = s0 + v t along the track centreline, x forward
+along the track tangent, y to the left, in the (canted) track plane. Units 0..3 are front-left,
+front-right, rear-left, rear-right (the paper's F1..F4). Positive curvature is a left curve.
+
+State (the paper's order, eq. (9)):
+``[y_b, dy_b, phi_b, dphi_b, y_e1, dy_e1, phi_e1, dphi_e1, ..., y_e4, dy_e4, phi_e4, dphi_e4]``
+with y_ei the lateral displacement of beam i from its preloaded rest position.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+
+from ._control import actuator_force
+from ._guide import guiding_tire_force, spring_force
+from ._tires import running_tire_loads
+
+N_UNITS = 4
+N_STATES = 4 + 4 * N_UNITS
+UNIT_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
+SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # sigma_i: +1 left, -1 right
+END = np.array([1.0, 1.0, -1.0, -1.0])  # +1 front, -1 rear
+TIRE_END = np.array([1.0, -1.0])  # leading, trailing guiding tire of a beam
+TIRE_NAMES = ("lead", "trail")
+STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b") + tuple(
+    f"{q}_e{i + 1}" for i in range(N_UNITS) for q in ("y", "dy", "phi", "dphi"))
+
+
+class Loads(NamedTuple):
+    """Every force of the model at one instant (SI units, see docs/model.md)."""
+
+    s: Any  # station of the body C.G. [m]
+    curvature: Any  # [1/m]
+    dcurvature_ds: Any  # [1/m^2]
+    cant: Any  # [rad]
+    dcant_ds: Any  # [rad/m]
+    d2cant_ds2: Any  # [rad/m^2]
+    spring_deflection: Any  # (4,) outward displacement of the beam from its arm point [m]
+    spring_force: Any  # (4,) guide-spring force, compressive positive [N]
+    actuator_force: Any  # (4,) actuator force in parallel with the spring [N]
+    tire_deflection: Any  # (4, 2) guiding-tire deflection, < 0 means no contact [m]
+    tire_force: Any  # (4, 2) guiding-tire radial force [N]
+    slip_angle: Any  # (2,) running tires, front and rear [rad]
+    running_force: Any  # (2,) lateral force of one running tire, front and rear [N]
+    aligning_torque: Any  # (2,) aligning torque of one running tire [N m]
+    body_force: Any  # total lateral contact force on the body [N]
+    body_moment: Any  # total yaw moment on the body [N m]
+    beam_force: Any  # (4,) lateral contact force on each beam [N]
+    beam_moment: Any  # (4,) yaw moment on each beam [N m]
+
+
+def unit_positions(vehicle) -> Any:
+    """Longitudinal positions of the guide arms, ``x_i = +-l_x`` [m], shape (4,)."""
+    return END * vehicle.l_x
+
+
+def rail_offset(x, curvature, dcurvature_ds):
+    r"""Lateral offset of the guide rail at ``x`` ahead of the C.G., from the C.G. tangent [m].
+
+    Third-order Taylor expansion of the centreline, :math:`\kappa x^2/2 + \kappa' x^3/6`
+    (docs/model.md, D9): the chord offset the printed equations leave out.
+    """
+    return curvature * x**2 / 2 + dcurvature_ds * x**3 / 6
+
+
+def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
+    """All forces at time ``t`` [s] for plant state ``x`` (20,) and actuator forces ``u`` (4,)."""
+    p, v = vehicle, speed
+    s = s0 + v * t
+    ti = track.inputs(s)
+    kap, dkap = ti.curvature, ti.dcurvature_ds
+    y_b, dy_b, phi_b, dphi_b = x[0], x[1], x[2], x[3]
+    beams = x[4:].reshape(N_UNITS, 4)
+    y_e, dy_e, phi_e, dphi_e = beams[:, 0], beams[:, 1], beams[:, 2], beams[:, 3]
+    x_i = unit_positions(p)
+
+    # Guide spring between the arm point on the (yawing) body and the sliding block (D3).
+    d = SIDE * (y_e - (y_b + x_i * phi_b))
+    dd = SIDE * (dy_e - (dy_b + x_i * dphi_b))
+    F_s = spring_force(-d, -dd, p.F_p, p.K_g, p.C_g, p.u_stop, p.K_stop, p.stop_width)
+    F_unit = F_s + u
+
+    # Guiding tires at x_i +- l_g against the curved rail (D1, D9).
+    x_t = x_i[:, None] + TIRE_END[None, :] * p.l_g
+    c = rail_offset(x_t, kap, dkap)
+    dc = v * dkap * x_t**2 / 2  # d/dt of the chord offset as the frame advances
+    delta0 = p.F_p / (2 * p.K_gw)  # each of the two tires carries F_p / 2 at rest (D1)
+    delta = delta0 + SIDE[:, None] * (y_e[:, None] + TIRE_END * p.l_g * phi_e[:, None] - c)
+    ddelta = SIDE[:, None] * (dy_e[:, None] + TIRE_END * p.l_g * dphi_e[:, None] - dc)
+    F_t = guiding_tire_force(delta, ddelta, p.K_gw, p.C_gw, p.contact_width)
+
+    # Running tires, two per axle at +-l_r (D4-D6).
+    alpha, F_y, M_z = running_tire_loads(phi_b, dy_b, dphi_b, v, kap, p.K_alpha, p.K_alpha_p,
+                                         p.l_r)
+    x_r = jnp.stack([p.l_r, -p.l_r])
+
+    body_force = -jnp.sum(SIDE * F_unit) + 2 * jnp.sum(F_y)
+    body_moment = -jnp.sum(x_i * SIDE * F_unit) + 2 * jnp.sum(x_r * F_y) + 2 * jnp.sum(M_z)
+    beam_force = SIDE * F_unit - SIDE * (F_t[:, 0] + F_t[:, 1])
+    # Tire couple, and the pivot force acting l_e off the beam C.G. (D8: whole force, F_p in).
+    beam_moment = -SIDE * p.l_g * (F_t[:, 0] - F_t[:, 1]) - p.l_e * phi_e * F_unit
+    return Loads(s, kap, dkap, ti.cant, ti.dcant_ds, ti.d2cant_ds2, d, F_s, u, delta, F_t,
+                 alpha, F_y, M_z, body_force, body_moment, beam_force, beam_moment)
+
+
+def inertial_terms(L: Loads, vehicle, speed):
+    """Track-induced accelerations: returns ``(a_frame, a_cant, alpha_frame)``.
+
+    ``a_frame = v^2 kappa cos(theta) - g sin(theta)`` [m/s^2] is the in-plane lateral
+    acceleration of the moving frame less gravity's in-plane component (D2, D7);
+    ``a_cant = h_c v^2 theta''`` [m/s^2] the lateral acceleration of the C.G. from the cant
+    rate of change (D5); ``alpha_frame = v^2 kappa'`` [rad/s^2] the frame's yaw acceleration,
+    which acts on every body through its own inertia (D10).
+    """
+    v2 = speed**2
+    a_frame = v2 * L.curvature * jnp.cos(L.cant) - vehicle.g * jnp.sin(L.cant)
+    return a_frame, vehicle.h_c * v2 * L.d2cant_ds2, v2 * L.dcurvature_ds
+
+
+def accelerations(L: Loads, vehicle, speed):
+    """Body and beam accelerations from the loads: ``(ddy_b, ddphi_b, ddy_e, ddphi_e)``."""
+    p = vehicle
+    a_frame, a_cant, alpha_frame = inertial_terms(L, p, speed)
+    ddy_b = L.body_force / p.m_b - a_frame - a_cant
+    ddphi_b = L.body_moment / p.J_bz - alpha_frame
+    ddy_e = L.beam_force / p.m_e - a_frame - alpha_frame * unit_positions(p)
+    ddphi_e = L.beam_moment / p.J_ez - alpha_frame
+    return ddy_b, ddphi_b, ddy_e, ddphi_e
+
+
+def plant_derivative(x, L: Loads, vehicle, speed):
+    """d/dt of the 20 plant states from the loads."""
+    ddy_b, ddphi_b, ddy_e, ddphi_e = accelerations(L, vehicle, speed)
+    beams = x[4:].reshape(N_UNITS, 4)
+    dbeams = jnp.stack([beams[:, 1], ddy_e, beams[:, 3], ddphi_e], axis=1)
+    return jnp.concatenate([jnp.stack([x[1], ddy_b, x[3], ddphi_b]), dbeams.reshape(-1)])
+
+
+def lateral_acceleration(L: Loads, vehicle):
+    """Body lateral acceleration in the track plane felt at the C.G. [m/s^2], +y positive.
+
+    The specific force of an accelerometer fixed to the body: contact forces over mass, equal
+    to ``ddy_b + v^2 kappa cos(theta) + h_c theta_tt - g sin(theta)`` (uncompensated).
+    """
+    return L.body_force / vehicle.m_b
+
+
+class Model(eqx.Module):
+    """Everything the vector field needs, as one pytree (diffrax's ``args``).
+
+    Attributes:
+        vehicle: :class:`~jaxtrack.VehicleParams`.
+        track: :class:`~jaxtrack.Track`.
+        speed: constant forward speed v [m/s].
+        s0: station of the body C.G. at t = 0 [m].
+        controller: :class:`~jaxtrack.Controller` or None (passive).
+    """
+
+    vehicle: Any
+    track: Any
+    speed: Any
+    s0: Any = 0.0
+    controller: Any = None
+
+    @property
+    def n_states(self) -> int:
+        return N_STATES + (0 if self.controller is None else self.controller.n_states)
+
+
+def _loads_of(t, y, m: Model) -> Loads:
+    u, _ = actuator_force(m.controller, y)
+    return loads(t, y[:N_STATES], u, m.vehicle, m.track, m.speed, m.s0)
+
+
+def vector_field(t, y, m: Model):
+    """The model's ODE right-hand side ``dy/dt = f(t, y, m)`` (diffrax convention)."""
+    u, du = actuator_force(m.controller, y)
+    L = loads(t, y[:N_STATES], u, m.vehicle, m.track, m.speed, m.s0)
+    return jnp.concatenate([plant_derivative(y[:N_STATES], L, m.vehicle, m.speed), du])
+
+
+def outputs(t, y, m: Model) -> tuple[Loads, Any]:
+    """The loads and the felt lateral acceleration at one instant (vmap over time)."""
+    L = _loads_of(t, y, m)
+    return L, lateral_acceleration(L, m.vehicle)

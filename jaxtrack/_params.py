@@ -1,0 +1,246 @@
+"""Vehicle parameters: every appendix value of the paper, and the documented assumptions.
+
+Each field of :class:`VehicleParams` is a pytree leaf (a float64 scalar), so ``jax.grad`` and
+``jax.vmap`` reach every physical number. The metadata of each field (symbol, SI unit, source,
+and whether the value is an assumption) lives in :data:`FIELDS`, the single table from which the
+docs, the TOML loader, the error messages and the reproduction report's list of assumptions are
+generated.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import equinox as eqx
+import jax.numpy as jnp
+
+
+class Field(NamedTuple):
+    """Metadata of one vehicle parameter."""
+
+    symbol: str
+    unit: str
+    description: str
+    source: str
+    assumed: bool
+    positive: bool = True  # must be > 0 (masses, inertias, stiffnesses, lengths)
+
+
+PAPER = "paper, appendix A"
+
+# The single source of truth for names, units, defaults' sources and assumptions.
+FIELDS: dict[str, Field] = {
+    "m_b": Field("m_b", "kg", "mass of the vehicle body", PAPER, False),
+    "J_bz": Field("J_bz", "kg*m^2", "yaw inertia of the vehicle body", PAPER, False),
+    "m_e": Field("m_e", "kg", "mass of one balance beam", PAPER, False),
+    "J_ez": Field("J_ez", "kg*m^2", "yaw inertia of one balance beam", PAPER, False),
+    "K_gw": Field("K_gw", "N/m", "radial stiffness of one guiding tire", PAPER, False),
+    "C_gw": Field("C_gw", "N*s/m", "radial damping of one guiding tire", PAPER, False),
+    "F_p": Field("F_p", "N", "preload of each guide spring", "paper, section 3 and appendix A",
+                 False),
+    "h_c": Field("h_c", "m", "height of the body C.G. above the running surface", PAPER, False),
+    "K_alpha": Field("K_alpha", "N/rad", "cornering stiffness of one running tire", PAPER, False),
+    "K_alpha_p": Field("K_alpha'", "N*m/rad", "self-aligning stiffness of one running tire",
+                       PAPER, False),
+    "l_g": Field("l_g", "m", "half distance between the two guiding tires of a beam", PAPER,
+                 False),
+    "l_e": Field("l_e", "m", "lateral distance between balance-beam C.G. and revolute shaft",
+                 PAPER, False),
+    "l_x": Field("l_x", "m", "half longitudinal distance between the front and rear guide arms",
+                 PAPER, False),
+    "K_g": Field("K_g", "N/m", "stiffness of one guide spring (linear range)",
+                 "ASSUMPTION: not given; chosen so the passive body modes lie near the printed "
+                 "eigenvalues (docs/model.md, 'Assumed parameters')", True),
+    "C_g": Field("C_g", "N*s/m", "damping of one guide spring unit",
+                 "ASSUMPTION: not given; chosen with K_g (docs/model.md)", True),
+    "u_stop": Field("u_stop", "m", "guide-spring travel from the preloaded position to the stop",
+                    "ASSUMPTION: piecewise-linear characteristic not given; 15 mm", True),
+    "K_stop": Field("K_stop", "N/m", "guide-spring stiffness beyond the stop (stiffer segment)",
+                    "ASSUMPTION: 10 x K_g default value (a rubber bump stop)", True),
+    "l_r": Field("l_r", "m", "half longitudinal distance between front and rear running tires",
+                 "ASSUMPTION: eq. (4) places the running tires at +-l_x; 2.025 m", True),
+    "contact_width": Field("contact_width", "N",
+                           "force scale of the smoothed unilateral guiding-tire contact law",
+                           "ASSUMPTION: numerical; 5 N (0.3 % of the preloaded tire force)",
+                           True),
+    "stop_width": Field("stop_width", "m", "travel over which the guide-spring stop is rounded",
+                        "ASSUMPTION: numerical; 0.5 mm", True),
+    "g": Field("g", "m/s^2", "gravitational acceleration", "standard value 9.81", False),
+}
+
+# Printed passive body eigenvalues and active data (section 4), used by the reproduction report.
+PAPER_PASSIVE_EIGENVALUES = (complex(-3.86, 10.36), complex(-2.41, 9.35))
+PAPER_ACTIVE_EIGENVALUES = (-674.81, -131.66, -0.47, -6.42)
+
+
+class VehicleParams(eqx.Module):
+    """Parameters of the guided vehicle (SI units; see :data:`FIELDS` for sources).
+
+    Attributes:
+        m_b: body mass ``m_b`` [kg] (appendix: 6600).
+        J_bz: body yaw inertia ``J_bz`` [kg m^2] (appendix: 30500).
+        m_e: balance-beam mass ``m_e`` [kg] (appendix: 25).
+        J_ez: balance-beam yaw inertia ``J_ez`` [kg m^2] (appendix: 2.6).
+        K_gw: guiding-tire radial stiffness ``K_gw`` [N/m] (appendix: 320e3).
+        C_gw: guiding-tire radial damping ``C_gw`` [N s/m] (appendix: 6400).
+        F_p: guide-spring preload ``F_p`` [N] (appendix: 3000).
+        h_c: C.G. height above the running surface ``h_c`` [m] (appendix: 0.83).
+        K_alpha: running-tire cornering stiffness ``K_alpha`` [N/rad] (appendix: 46e3).
+        K_alpha_p: running-tire self-aligning stiffness ``K_alpha'`` [N m/rad] (appendix: 40e3).
+        l_g: half spacing of the two guiding tires on a beam ``l_g`` [m] (appendix: 0.4).
+        l_e: beam C.G. to revolute shaft ``l_e`` [m] (appendix: 0.06).
+        l_x: half spacing of front and rear guide arms ``l_x`` [m] (appendix: 2.025).
+        K_g: guide-spring stiffness ``K_g`` [N/m] (ASSUMPTION).
+        C_g: guide-spring damping ``C_g`` [N s/m] (ASSUMPTION).
+        u_stop: spring travel to the stop [m] (ASSUMPTION).
+        K_stop: stiffness beyond the stop [N/m] (ASSUMPTION).
+        l_r: half spacing of the running tires [m] (ASSUMPTION, = l_x as in eq. (4)).
+        contact_width: smoothing scale of the guiding-tire contact law [N] (numerical).
+        stop_width: rounding of the stop corner [m] (numerical).
+        g: gravitational acceleration [m/s^2].
+    """
+
+    m_b: Any = 6600.0
+    J_bz: Any = 30500.0
+    m_e: Any = 25.0
+    J_ez: Any = 2.6
+    K_gw: Any = 320e3
+    C_gw: Any = 6400.0
+    F_p: Any = 3000.0
+    h_c: Any = 0.83
+    K_alpha: Any = 46e3
+    K_alpha_p: Any = 40e3
+    l_g: Any = 0.4
+    l_e: Any = 0.06
+    l_x: Any = 2.025
+    K_g: Any = 240e3
+    C_g: Any = 14e3
+    u_stop: Any = 0.015
+    K_stop: Any = 2.4e6
+    l_r: Any = 2.025
+    contact_width: Any = 5.0
+    stop_width: Any = 5e-4
+    g: Any = 9.81
+
+    def __check_init__(self) -> None:
+        # Only concrete values can be checked here; traced values (inside jit/vmap/grad) pass.
+        for name, meta in FIELDS.items():
+            _check_value(name, getattr(self, name), meta)
+
+    @classmethod
+    def paper(cls) -> VehicleParams:
+        """The paper's vehicle (appendix A) with the documented assumed values."""
+        return cls()
+
+    def replace(self, **changes: Any) -> VehicleParams:
+        """A copy with some fields changed (names checked)."""
+        unknown = sorted(set(changes) - set(FIELDS))
+        if unknown:
+            raise ValueError(f"VehicleParams has no field {unknown[0]!r}; "
+                             f"known fields: {', '.join(FIELDS)}")
+        values = {k: getattr(self, k) for k in FIELDS}
+        values.update(changes)
+        return type(self)(**values)
+
+    def as_floats(self) -> dict[str, float]:
+        """The parameters as plain floats (for JSON and reports)."""
+        return {k: float(getattr(self, k)) for k in FIELDS}
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> VehicleParams:
+        """Load a vehicle from a TOML file (see :meth:`from_dict` for the schema)."""
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+        return cls.from_dict(data, source=str(path))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], *, source: str = "<dict>") -> VehicleParams:
+        """Build a vehicle from ``{"<field>_<unit-tag>": value}``.
+
+        Keys carry their unit so a file is unambiguous: ``m_b_kg = 6600``, ``K_g_N_per_m =
+        250e3``... (:func:`toml_key` gives each field's key). A ``base = "paper"`` key starts
+        from the paper's vehicle and overrides only the given keys; without it every field must
+        be given. An unknown key, a missing key, a non-number, a NaN or a non-positive physical
+        value raises ``ValueError`` naming the key, the value and the unit.
+        """
+        data = dict(data)
+        base = data.pop("base", None)
+        if base not in (None, "paper"):
+            raise ValueError(f"{source}: 'base' must be \"paper\" or absent, got {base!r}")
+        by_key = {toml_key(n): n for n in FIELDS}
+        values: dict[str, float] = {}
+        for key, value in data.items():
+            if key not in by_key:
+                hint = [k for k in by_key if k.split("_")[0] == key.split("_")[0]]
+                raise ValueError(
+                    f"{source}: unknown key {key!r}"
+                    + (f" (did you mean {hint[0]!r}?)" if hint else "")
+                    + f"; known keys: {', '.join(by_key)}")
+            name = by_key[key]
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise ValueError(f"{source}: {key} must be a number in {FIELDS[name].unit}, "
+                                 f"got {value!r}")
+            values[name] = float(value)
+        if base is None:
+            missing = [toml_key(n) for n in FIELDS if n not in values]
+            if missing:
+                raise ValueError(f"{source}: missing key {missing[0]!r} "
+                                 f"({FIELDS[by_key[missing[0]]].description}, "
+                                 f"{FIELDS[by_key[missing[0]]].unit}); "
+                                 "give every key or set base = \"paper\"")
+        return cls.paper().replace(**values)
+
+    def to_toml(self) -> str:
+        """The vehicle as TOML text that :meth:`from_toml` reads back exactly."""
+        lines = ["# jaxtrack vehicle parameters (SI units in the key names)"]
+        for name, meta in FIELDS.items():
+            tag = " (ASSUMED)" if meta.assumed else ""
+            lines.append(f"# {meta.description}{tag}")
+            lines.append(f"{toml_key(name)} = {float(getattr(self, name))!r}")
+        return "\n".join(lines) + "\n"
+
+
+_UNIT_TAGS = {"kg": "kg", "kg*m^2": "kg_m2", "N/m": "N_per_m", "N*s/m": "N_s_per_m",
+              "N": "N", "m": "m", "N/rad": "N_per_rad", "N*m/rad": "N_m_per_rad",
+              "m/s^2": "m_per_s2"}
+
+
+def toml_key(name: str) -> str:
+    """The unit-bearing TOML key of a field, e.g. ``K_g`` -> ``K_g_N_per_m``."""
+    return f"{name}_{_UNIT_TAGS[FIELDS[name].unit]}"
+
+
+def _check_value(name: str, value: Any, meta: Field) -> None:
+    try:
+        v = float(value)
+    except Exception:  # traced or array-valued (a vmapped grid): checked elsewhere
+        arr = getattr(value, "shape", None)
+        if arr is None:
+            raise ValueError(f"VehicleParams.{name} must be a number in {meta.unit}, "
+                             f"got {value!r}") from None
+        try:
+            vals = [float(x) for x in jnp.ravel(value)]
+        except Exception:
+            return
+        for x in vals:
+            _check_value(name, x, meta)
+        return
+    if math.isnan(v) or math.isinf(v):
+        raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} is not finite")
+    if meta.positive and v <= 0.0:
+        raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} must be positive "
+                         f"({meta.description})")
+
+
+def assumptions(vehicle: VehicleParams | None = None) -> list[dict[str, Any]]:
+    """Every assumed parameter with its value, unit and reason (for reports)."""
+    vehicle = vehicle or VehicleParams.paper()
+    return [dict(name=n, symbol=m.symbol, value=float(getattr(vehicle, n)), unit=m.unit,
+                 reason=m.source)
+            for n, m in FIELDS.items() if m.assumed]
+
+
+__all__ = ["VehicleParams", "FIELDS", "toml_key", "assumptions"]

@@ -1,0 +1,41 @@
+"""The ``jaxtrack`` command: thin argument parsing over the library.
+
+Each sub-command lives in its own module under ``jaxtrack/commands/`` and provides
+``add_parser(subparsers)`` (which sets ``func``) ; this file only lists them. The library never
+imports this module.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+# One line per sub-command module (jaxtrack/commands/<name>.py).
+COMMANDS = [
+    "simulate",
+]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="jaxtrack",
+        description="Differentiable lateral dynamics of guided vehicles (the paper's MagLev "
+                    "track inspection vehicle is built in).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(f"jaxtrack.commands.{name}").add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, RuntimeError, OSError) as e:  # clear message, no traceback
+        print(f"jaxtrack {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
