@@ -20,6 +20,7 @@ from __future__ import annotations
 from typing import Any, NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -66,13 +67,30 @@ def unit_positions(vehicle) -> Any:
     return END * vehicle.l_x
 
 
-def rail_offset(x, curvature, dcurvature_ds):
-    r"""Lateral offset of the guide rail at ``x`` ahead of the C.G., from the C.G. tangent [m].
+# 4-point Gauss-Legendre rule on [0, 1].
+_GL_X = (1 + np.array([-0.8611363115940526, -0.3399810435848563, 0.3399810435848563,
+                       0.8611363115940526])) / 2
+_GL_W = np.array([0.3478548451374538, 0.6521451548625461, 0.6521451548625461,
+                  0.3478548451374538]) / 2
 
-    Third-order Taylor expansion of the centreline, :math:`\kappa x^2/2 + \kappa' x^3/6`
-    (docs/model.md, D9): the chord offset the printed equations leave out.
+
+def rail_offset(track, s, x, speed):
+    r"""Lateral offset of the guide rail at ``x`` ahead of the C.G. from the C.G. tangent [m].
+
+    The chord offset the printed equations leave out (docs/model.md, D9):
+    :math:`c(x) = \int_0^x (x-\tau)\,\kappa(s+\tau)\,d\tau` (small angles), by 4-point
+    Gauss-Legendre quadrature of the track's own curvature between the C.G. and the tire, so a
+    front tire feels a curve as soon as the curvature begins between it and the C.G. Returns
+    ``(c, dc/dt)`` with ``dc/dt = v \int (x-\tau) \kappa'(s+\tau) d\tau`` [m/s]. ``x`` may be
+    any shape.
     """
-    return curvature * x**2 / 2 + dcurvature_ds * x**3 / 6
+    x = jnp.asarray(x)
+    tau = x[..., None] * _GL_X
+    ti = jax.vmap(track.inputs)(jnp.ravel(s + tau))
+    k = ti.curvature.reshape(tau.shape)
+    dk = ti.dcurvature_ds.reshape(tau.shape)
+    w = _GL_W * (1 - _GL_X)
+    return x**2 * jnp.sum(w * k, -1), speed * x**2 * jnp.sum(w * dk, -1)
 
 
 def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
@@ -92,10 +110,11 @@ def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
     F_s = spring_force(-d, -dd, p.F_p, p.K_g, p.C_g, p.u_stop, p.K_stop, p.stop_width)
     F_unit = F_s + u
 
-    # Guiding tires at x_i +- l_g against the curved rail (D1, D9).
+    # Guiding tires at x_i +- l_g against the curved rail (D1, D9); left and right tires at
+    # the same station share the centreline offset, so it is evaluated at 4 stations, not 8.
     x_t = x_i[:, None] + TIRE_END[None, :] * p.l_g
-    c = rail_offset(x_t, kap, dkap)
-    dc = v * dkap * x_t**2 / 2  # d/dt of the chord offset as the frame advances
+    c, dc = rail_offset(track, s, x_t[::2], v)  # units 0 and 2: front and rear stations
+    c, dc = jnp.repeat(c, 2, axis=0), jnp.repeat(dc, 2, axis=0)
     delta0 = p.F_p / (2 * p.K_gw)  # each of the two tires carries F_p / 2 at rest (D1)
     delta = delta0 + SIDE[:, None] * (y_e[:, None] + TIRE_END * p.l_g * phi_e[:, None] - c)
     ddelta = SIDE[:, None] * (dy_e[:, None] + TIRE_END * p.l_g * dphi_e[:, None] - dc)

@@ -6,12 +6,24 @@ forces are *compressive positive* and act outward on the balance beam, inward on
 
 from __future__ import annotations
 
-import jax
+import jax.numpy as jnp
 
 
 def smooth_relu(x, width):
-    """``width * softplus(x / width)``: a C-infinity max(x, 0) with corner scale ``width``."""
-    return width * jax.nn.softplus(x / width)
+    """max(x, 0) with its corner rounded by a parabola over ``|x| < width/2`` (C1).
+
+    Exactly 0 for ``x <= -width/2`` and exactly ``x`` for ``x >= width/2``, so a tire out of
+    contact carries exactly no force and the linear range of a spring is exactly linear.
+    """
+    h = width / 2
+    inner = (x + h) ** 2 / (2 * width)
+    return jnp.where(x <= -h, 0.0, jnp.where(x >= h, x, inner))
+
+
+def smooth_step(x, width):
+    """The matching C1 step: 0 below ``-width/2``, 1 above ``width/2``, cubic in between."""
+    u = jnp.clip(x / width + 0.5, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
 
 
 def spring_force(compression, compression_rate, F_p, K_g, C_g, u_stop, K_stop, stop_width):
@@ -29,14 +41,14 @@ def spring_force(compression, compression_rate, F_p, K_g, C_g, u_stop, K_stop, s
 def guiding_tire_force(deflection, deflection_rate, K_gw, C_gw, width):
     """Radial force of a guiding tire [N], eq. (1) made unilateral.
 
-    ``F = r(r(K delta) + C d(delta)/dt * s(K delta))`` with ``r`` the smoothed max(., 0) and ``s``
-    the matching smooth step: no force without contact (delta < 0) and never a pull. The
+    ``F = r(K delta + C d(delta)/dt * s(K delta))`` with ``r`` the rounded max(., 0) and ``s``
+    the matching step (both over ``width`` newtons): no force without contact (delta < 0),
+    no damping force before contact, never a pull. The
     preload is *not* added as in the printed eq. (1): it is in ``delta``, which includes the
     static deflection ``F_p / (2 K_gw)`` of each of the two tires (docs/model.md, D1).
     """
-    elastic = smooth_relu(K_gw * deflection, width)
-    gate = jax.nn.sigmoid(K_gw * deflection / width)
-    return smooth_relu(elastic + C_gw * deflection_rate * gate, width)
+    elastic = K_gw * deflection
+    return smooth_relu(elastic + C_gw * deflection_rate * smooth_step(elastic, width), width)
 
 
 __all__ = ["smooth_relu", "spring_force", "guiding_tire_force"]

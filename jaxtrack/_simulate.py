@@ -36,6 +36,9 @@ class SimulationError(RuntimeError):
     """A single simulation failed (solver failure or a non-finite state)."""
 
 
+IMPLICIT = ("kvaerno5", "kvaerno3")
+
+
 class SolverSettings(eqx.Module):
     """Static integration settings (never traced; changing them recompiles).
 
@@ -44,22 +47,36 @@ class SolverSettings(eqx.Module):
         rtol, atol: tolerances of the PI step-size controller (atol in state units: m, m/s,
             rad, rad/s; the states are of order 1e-4..1e-2).
         max_steps: step limit of one solve.
-        dtmax: largest step [s].
+        dtmax: largest step [s]; default (None) 3 ms for the explicit solvers, 50 ms for the
+            implicit ones. Tsit5's stability interval on the negative real axis is about
+            [-3.5, 0] and the fastest beam eigenvalue is about -730 1/s, so steps above ~4.8 ms
+            are unstable: capped at 3 ms the controller no longer lets round-off grow for a few
+            steps before rejecting (measured on the paper run: rejected steps fall from ~900 to
+            ~40 at the same accepted-step count and accuracy).
     """
 
     solver: str = eqx.field(static=True, default="tsit5")
     rtol: float = eqx.field(static=True, default=1e-8)
     atol: float = eqx.field(static=True, default=1e-10)
     max_steps: int = eqx.field(static=True, default=200_000)
-    dtmax: float = eqx.field(static=True, default=0.05)
+    dtmax: float | None = eqx.field(static=True, default=None)
 
     def __check_init__(self) -> None:
         if self.solver not in SOLVERS:
             raise ValueError(f"solver must be one of {sorted(SOLVERS)}, got {self.solver!r}")
         for name in ("rtol", "atol", "dtmax"):
             v = getattr(self, name)
+            if v is None:
+                continue
             if not (v > 0 and math.isfinite(v)):
                 raise ValueError(f"SolverSettings.{name} = {v} must be positive and finite")
+
+    @property
+    def max_step(self) -> float:
+        """The step cap in use [s] (see ``dtmax``)."""
+        if self.dtmax is not None:
+            return self.dtmax
+        return 0.05 if self.solver in IMPLICIT else 0.003
 
 
 def solve(model: Model, t1, n_save: int, settings: SolverSettings, y0=None):
@@ -72,7 +89,8 @@ def solve(model: Model, t1, n_save: int, settings: SolverSettings, y0=None):
         y0 = jnp.zeros(model.n_states)
     ts = jnp.linspace(0.0, 1.0, n_save) * t1
     solver = SOLVERS[settings.solver]()
-    pid = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol, dtmax=settings.dtmax)
+    pid = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol,
+                                dtmax=settings.max_step)
     # The track inputs are only piecewise smooth: d2cant/ds2 and dcurvature/ds jump where the
     # smoothing window meets a segment boundary. Stepping exactly onto those instants keeps
     # the error estimate meaningful; without it Kvaerno5's step size collapses at the first
