@@ -1,0 +1,178 @@
+"""``jaxtrack simulate``: one passive run (default: the paper's case of section 3).
+
+Writes ``timeseries.csv``, ``summary.json``, ``vehicle.toml`` and the PNG figures to ``--out``
+and prints a short summary table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+# Columns of the summary table: (column, label, scale, unit shown).
+TABLE = [
+    ("y_body_m", "body lateral displacement", 1e3, "mm"),
+    ("yaw_body_rad", "body yaw angle", 1e3, "mrad"),
+    ("yaw_rate_body_rad_s", "body yaw rate", 1e3, "mrad/s"),
+    ("lat_accel_body_m_s2", "body lateral acceleration", 1.0, "m/s^2"),
+    ("guide_force_front_inner_N", "guide force front inner", 1.0, "N"),
+    ("guide_force_front_outer_N", "guide force front outer", 1.0, "N"),
+    ("guide_force_rear_inner_N", "guide force rear inner", 1.0, "N"),
+    ("guide_force_rear_outer_N", "guide force rear outer", 1.0, "N"),
+    ("running_tire_force_front_N", "running tire force front", 1.0, "N"),
+    ("running_tire_force_rear_N", "running tire force rear", 1.0, "N"),
+]
+# A second (cached, compile-free) run is timed only when the first was short in steps.
+RERUN_MAX_STEPS = 20_000
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``simulate`` on the CLI's sub-parsers."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate one run (default: the paper's passive case, section 3)",
+        description="Simulate the guided vehicle along a track at constant speed. Defaults: "
+                    "the paper's case (20 m/s, 3000 N preload, straight -> cubic-parabola "
+                    "transition -> R = 720 m arc with 90 mm cant).")
+    p.add_argument("--speed", type=float, default=20.0, metavar="M/S",
+                   help="forward speed [m/s] (default: 20)")
+    p.add_argument("--vehicle", type=Path, metavar="FILE",
+                   help="vehicle parameters TOML (default: the paper's; write one with this "
+                        "command and edit its vehicle.toml)")
+    p.add_argument("--track", type=Path, metavar="FILE",
+                   help="track TOML (default: the paper's, jaxtrack/data/paper_track.toml)")
+    p.add_argument("--out", type=Path, default=Path("results/simulate"), metavar="DIR",
+                   help="output directory (default: results/simulate)")
+    p.add_argument("--dt-save", type=float, default=0.01, metavar="S",
+                   help="interval between saved samples [s] (default: 0.01)")
+    p.add_argument("--solver", default="tsit5", metavar="NAME",
+                   help="tsit5 (default), kvaerno5, kvaerno3 or dopri8")
+    p.add_argument("--rtol", type=float, default=1e-8, metavar="X",
+                   help="relative tolerance of the step-size controller (default: 1e-8)")
+    p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    p.set_defaults(func=run)
+    return p
+
+
+def _load(option: str, loader: Callable[[Path], T], path: Path) -> T:
+    """Load a file, making every ValueError name the option and the file."""
+    try:
+        return loader(path)
+    except ValueError as e:
+        msg = str(e)
+        named = msg.startswith(str(path))  # the library's message may name the file already
+        raise ValueError(f"{option} {msg}" if named else f"{option} {path}: {msg}") from None
+
+
+def steady_analytic(speed: float, curvature: float, cant: float, g: float) -> float:
+    r"""Quasi-static lateral acceleration on a canted curve, ``v^2/R cos(theta) - g sin(theta)``.
+
+    The unbalanced in-plane acceleration that the guide springs and running tires must supply
+    in steady curving [m/s^2] (``curvature = 1/R`` [1/m], ``cant = theta`` [rad]).
+    """
+    return speed**2 * curvature * math.cos(cant) - g * math.sin(cant)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``simulate`` command; returns the exit status."""
+    import jaxtrack as jt
+
+    vehicle = (_load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
+               if args.vehicle else jt.VehicleParams.paper())
+    track = _load("--track", jt.Track.from_toml, args.track) if args.track else jt.Track.paper()
+    settings = jt.SolverSettings(solver=args.solver, rtol=args.rtol)
+
+    t0 = time.perf_counter()
+    traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save, settings=settings)
+    traj.t.block_until_ready()
+    wall = {"first_run_s": time.perf_counter() - t0, "cached_run_s": None}
+    if int(traj.num_steps) <= RERUN_MAX_STEPS:
+        t0 = time.perf_counter()
+        jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save,
+                    settings=settings).t.block_until_ready()
+        wall["cached_run_s"] = time.perf_counter() - t0
+
+    columns = traj.columns()
+    summary = traj.summary()
+    q = summary["quantities"]
+    analytic = steady_analytic(float(args.speed), q["curvature_1_m"]["steady"],
+                               q["cant_rad"]["steady"], float(vehicle.g))
+    summary["analytic_steady_lat_accel_m_s2"] = analytic
+    summary["run"] = {
+        "command": "jaxtrack simulate",
+        "speed_m_s": float(args.speed),
+        "dt_save_s": float(args.dt_save),
+        "vehicle_file": str(args.vehicle) if args.vehicle else None,
+        "track_file": str(args.track) if args.track else None,
+        "vehicle": vehicle.as_floats(),
+        "track": track.to_dict(),
+        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol,
+                   "max_steps": settings.max_steps, "dtmax": settings.dtmax},
+        "jaxtrack_version": jt.__version__,
+        "wall_time_s": wall,
+    }
+
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    jt.write_csv(out / "timeseries.csv", columns)
+    (out / "vehicle.toml").write_text(vehicle.to_toml())
+    written = ["timeseries.csv", "summary.json", "vehicle.toml"]
+    if not args.no_plots:
+        from jaxtrack import plots
+
+        t0 = time.perf_counter()
+        paths = [plots.plot_track(track, out / "figure2_track.png")]
+        paths += plots.plot_figure3(columns, out / "figure3", preload=float(vehicle.F_p),
+                                    g=float(vehicle.g))
+        wall["plots_s"] = time.perf_counter() - t0
+        written += [p.name for p in paths]
+    summary["run"]["files"] = written
+    jt.write_json(out / "summary.json", summary)
+
+    print(format_table(summary))
+    print(f"wrote {len(written)} files to {out}/: {', '.join(written)}")
+    return 0
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """The plain-text summary printed by the command."""
+    run_ = summary["run"]
+    q = summary["quantities"]
+    wall = run_["wall_time_s"]
+    w0, w1 = wall["first_run_s"], wall["cached_run_s"]
+    k, th = q["curvature_1_m"]["steady"], q["cant_rad"]["steady"]
+    radius = f"R = {1 / abs(k):.6g} m" if k else "straight"
+    lines = [
+        f"jaxtrack simulate: v = {run_['speed_m_s']:g} m/s, track {run_['track']['name']!r} "
+        f"({summary['direction']} curve), solver {run_['solver']['solver']} "
+        f"rtol {run_['solver']['rtol']:g}",
+        f"  duration {summary['duration_s']:.3f} s, {summary['num_steps']} solver steps, "
+        f"wall time {w0:.2f} s (compile + run)"
+        + (f", {w1:.3f} s cached rerun" if w1 is not None else ""),
+        f"  steady window t = {summary['steady_window_s'][0]:.2f}..."
+        f"{summary['steady_window_s'][1]:.2f} s: {radius}, cant {math.degrees(th):.3f} deg",
+        "",
+        f"  {'quantity':<28}{'unit':>8}{'peak':>12}{'at t [s]':>10}{'steady':>12}",
+    ]
+    for name, label, scale, unit in TABLE:
+        e = q[name]
+        lines.append(f"  {label:<28}{unit:>8}{e['peak'] * scale:>12.4f}{e['t_peak_s']:>10.2f}"
+                     f"{e['steady'] * scale:>12.4f}")
+    a_sim = q["lat_accel_body_m_s2"]["steady"]
+    a_th = summary["analytic_steady_lat_accel_m_s2"]
+    c = summary["contact"]
+    lines += [
+        "",
+        f"  steady lateral acceleration: simulated {a_sim:.5f} m/s^2, analytic "
+        f"v^2/R cos(theta) - g sin(theta) = {a_th:.5f} m/s^2",
+        f"  guiding-tire contact lost: {'yes' if c['contact_lost'] else 'no'}"
+        + (f" (first at t = {c['first_loss_t_s']:.3f} s)" if c["contact_lost"] else "")
+        + f"; min guiding-tire deflection {c['min_guide_tire_deflection_m'] * 1e3:.3f} mm",
+    ]
+    return "\n".join(lines)
