@@ -29,9 +29,9 @@ class Controller(eqx.Module):
         lag: whether the actuator force is a state with ``tau du/dt = u_cmd - u`` (static).
     """
 
-    K: Any
-    u_max: Any = float("inf")
-    tau: Any = 0.0
+    K: Any = eqx.field(converter=lambda x: jnp.asarray(x, dtype=float))
+    u_max: Any = eqx.field(default=float("inf"), converter=lambda x: jnp.asarray(x, dtype=float))
+    tau: Any = eqx.field(default=0.0, converter=lambda x: jnp.asarray(x, dtype=float))
     lag: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self) -> None:

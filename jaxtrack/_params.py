@@ -76,6 +76,13 @@ PAPER_PASSIVE_EIGENVALUES = (complex(-3.86, 10.36), complex(-2.41, 9.35))
 PAPER_ACTIVE_EIGENVALUES = (-674.81, -131.66, -0.47, -6.42)
 
 
+def _as_float(x: Any) -> Any:
+    """Store every parameter as a float64 array: a pytree leaf that jit traces, never a
+    compile-time constant (a Python float would be static under ``equinox.filter_jit``,
+    so each new value would recompile)."""
+    return jnp.asarray(x, dtype=float)
+
+
 class VehicleParams(eqx.Module):
     """Parameters of the guided vehicle (SI units; see :data:`FIELDS` for sources).
 
@@ -103,27 +110,27 @@ class VehicleParams(eqx.Module):
         g: gravitational acceleration [m/s^2].
     """
 
-    m_b: Any = 6600.0
-    J_bz: Any = 30500.0
-    m_e: Any = 25.0
-    J_ez: Any = 2.6
-    K_gw: Any = 320e3
-    C_gw: Any = 6400.0
-    F_p: Any = 3000.0
-    h_c: Any = 0.83
-    K_alpha: Any = 46e3
-    K_alpha_p: Any = 40e3
-    l_g: Any = 0.4
-    l_e: Any = 0.06
-    l_x: Any = 2.025
-    K_g: Any = 240e3
-    C_g: Any = 14e3
-    u_stop: Any = 0.015
-    K_stop: Any = 2.4e6
-    l_r: Any = 2.025
-    contact_width: Any = 5.0
-    stop_width: Any = 5e-4
-    g: Any = 9.81
+    m_b: Any = eqx.field(default=6600.0, converter=_as_float)
+    J_bz: Any = eqx.field(default=30500.0, converter=_as_float)
+    m_e: Any = eqx.field(default=25.0, converter=_as_float)
+    J_ez: Any = eqx.field(default=2.6, converter=_as_float)
+    K_gw: Any = eqx.field(default=320e3, converter=_as_float)
+    C_gw: Any = eqx.field(default=6400.0, converter=_as_float)
+    F_p: Any = eqx.field(default=3000.0, converter=_as_float)
+    h_c: Any = eqx.field(default=0.83, converter=_as_float)
+    K_alpha: Any = eqx.field(default=46e3, converter=_as_float)
+    K_alpha_p: Any = eqx.field(default=40e3, converter=_as_float)
+    l_g: Any = eqx.field(default=0.4, converter=_as_float)
+    l_e: Any = eqx.field(default=0.06, converter=_as_float)
+    l_x: Any = eqx.field(default=2.025, converter=_as_float)
+    K_g: Any = eqx.field(default=240e3, converter=_as_float)
+    C_g: Any = eqx.field(default=14e3, converter=_as_float)
+    u_stop: Any = eqx.field(default=0.015, converter=_as_float)
+    K_stop: Any = eqx.field(default=2.4e6, converter=_as_float)
+    l_r: Any = eqx.field(default=2.025, converter=_as_float)
+    contact_width: Any = eqx.field(default=5.0, converter=_as_float)
+    stop_width: Any = eqx.field(default=5e-4, converter=_as_float)
+    g: Any = eqx.field(default=9.81, converter=_as_float)
 
     def __check_init__(self) -> None:
         # Only concrete values can be checked here; traced values (inside jit/vmap/grad) pass.

@@ -8,7 +8,8 @@ tolerance), while the implicit ``Kvaerno5`` takes ~500 steps at rtol 1e-7 but co
 and Newton iterations per step, compiles 3x longer, and its step size collapses when the
 tolerance is tightened to 1e-9 (its Newton convergence test fails at round-off level at the
 rest state). At equal accuracy the run times are equal, so the default is Tsit5 with
-rtol 1e-8, atol 1e-10 (guide forces converged to ~1e-5 N); Kvaerno5 remains selectable.
+rtol 1e-8, atol 1e-11 (states within 2e-7 of a Dopri8 rtol-1e-12 reference, relative to
+each state's range; guide forces to ~1e-5 N); Kvaerno5 remains selectable.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ class SolverSettings(eqx.Module):
 
     solver: str = eqx.field(static=True, default="tsit5")
     rtol: float = eqx.field(static=True, default=1e-8)
-    atol: float = eqx.field(static=True, default=1e-10)
+    atol: float = eqx.field(static=True, default=1e-11)
     max_steps: int = eqx.field(static=True, default=200_000)
     dtmax: float | None = eqx.field(static=True, default=None)
 
@@ -216,6 +217,10 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
         y0 = jnp.asarray(y0, float)
         if y0.shape != (model.n_states,):
             raise ValueError(f"y0 must have shape ({model.n_states},), got {y0.shape}")
+        bad = [STATE_NAMES[j] for j in np.flatnonzero(~np.isfinite(np.asarray(y0)))[:3]
+               if j < N_STATES]
+        if bad or not np.all(np.isfinite(np.asarray(y0))):
+            raise ValueError(f"y0 has non-finite entries {bad} (m, m/s, rad, rad/s)")
     ts, ys, L, a, result, nsteps = _simulate_jit(model, jnp.asarray(t1, float), n_save,
                                                  settings, y0)
     _raise_on_failure(ts, ys, result, v, s0)
@@ -223,16 +228,23 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
                       controller is not None)
 
 
+def result_message(result) -> str:
+    """The human-readable text of a diffrax result code."""
+    text = str(result)
+    return text.split("<", 1)[1].rstrip(">") if "<" in text else text
+
+
 def _raise_on_failure(ts, ys, result, v, s0) -> None:
     ts, ys = np.asarray(ts), np.asarray(ys)
     finite = np.all(np.isfinite(ys), axis=1)
+    good = np.flatnonzero(finite & np.isfinite(ts))
     if result != diffrax.RESULTS.successful:
-        last = int(np.argmax(~finite)) - 1 if not finite.all() else len(ts) - 1
-        t_fail = ts[max(last, 0)]
+        where = (f"after the last good saved state at t = {ts[good[-1]]:.4f} s "
+                 f"(s = {s0 + v * ts[good[-1]]:.2f} m)" if good.size else "before t = 0 s")
         raise SimulationError(
-            f"simulation failed: {result} (last good saved state at t = {t_fail:.4f} s, "
-            f"s = {s0 + v * t_fail:.2f} m); raise SolverSettings.max_steps or check the "
-            "parameters")
+            f"simulation failed {where}: {result_message(result)} Raise "
+            "SolverSettings.max_steps if the run is merely long; a state that grows "
+            "without bound means an unstable or unphysical parameter set")
     if not finite.all():
         i = int(np.argmax(~finite))
         bad = [STATE_NAMES[j] if j < N_STATES else f"actuator{j - N_STATES}"

@@ -1,0 +1,129 @@
+"""Integration: convergence study, independent reference solver, failures, bad input."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import jaxtrack as jt
+from jaxtrack import _simulate
+
+VEH = jt.VehicleParams.paper()
+TRACK = jt.Track.paper()
+V = 20.0
+T1 = 8.0  # straight, the whole transition and 3.5 s of the arc
+N_SAVE = 161
+
+
+def run(settings):
+    model = jt.Model(VEH, TRACK, jnp.asarray(V), jnp.asarray(0.0))
+    sol = jt.solve(model, jnp.asarray(T1), N_SAVE, settings)
+    assert bool(sol.result == _simulate.diffrax.RESULTS.successful)
+    L, _ = jax.vmap(jt.outputs, in_axes=(0, 0, None))(sol.ts, sol.ys, model)
+    return np.asarray(sol.ys), np.asarray(L.spring_force), int(sol.stats["num_accepted_steps"])
+
+
+@pytest.fixture(scope="module")
+def reference():
+    return run(jt.SolverSettings(solver="dopri8", rtol=1e-12, atol=1e-14, dtmax=0.002))
+
+
+def test_convergence_as_tolerances_tighten(reference):
+    """Guide-force error against a Dopri8 rtol 1e-12 reference falls with the tolerance; the
+    default settings are converged to well below a newton."""
+    _, F_ref, _ = reference
+    errors = []
+    for rtol in (1e-6, 1e-10):
+        _, F, _ = run(jt.SolverSettings(rtol=rtol, atol=rtol * 1e-2))
+        errors.append(np.abs(F - F_ref).max())
+    assert errors[0] > 10 * errors[1]
+    assert errors[1] < 1e-6
+    _, F, _ = run(jt.SolverSettings())
+    assert np.abs(F - F_ref).max() < 1e-4  # N, on forces of ~3000 N
+
+
+def test_default_solver_agrees_with_scipy_radau(reference):
+    """scipy's Radau at rtol 1e-10 on the same vector field agrees to 1e-6 relative."""
+    model = jt.Model(VEH, TRACK, jnp.asarray(V), jnp.asarray(0.0))
+    f = jax.jit(lambda t, y: jt.vector_field(t, y, model))
+    J = jax.jit(jax.jacfwd(lambda t, y: jt.vector_field(t, y, model), argnums=1))
+    ts = np.linspace(0.0, T1, N_SAVE)
+    sol = solve_ivp(lambda t, y: np.asarray(f(t, y)), (0.0, T1), np.zeros(20), method="Radau",
+                    t_eval=ts, rtol=1e-10, atol=1e-13, jac=lambda t, y: np.asarray(J(t, y)))
+    assert sol.success
+    y, F, _ = run(jt.SolverSettings())
+    scale = np.abs(sol.y.T).max(axis=0)
+    rel = np.abs(y - sol.y.T).max(axis=0) / scale
+    assert rel.max() < 1e-6, dict(zip(jt.STATE_NAMES, rel, strict=True))
+    F_scipy = np.asarray(jax.vmap(jt.outputs, in_axes=(0, 0, None))(
+        jnp.asarray(ts), jnp.asarray(sol.y.T), model)[0].spring_force)
+    dF = F_scipy - VEH.F_p  # relative to the force change the curve produces
+    assert np.abs(F - F_scipy).max() / np.abs(dF).max() < 1e-6
+
+
+def test_max_steps_failure_names_the_time():
+    msg = r"t = .* s \(s = .* m\): The maximum number of solver steps"
+    with pytest.raises(jt.SimulationError, match=msg):
+        jt.simulate(VEH, TRACK, V, settings=jt.SolverSettings(max_steps=100))
+
+
+def test_non_finite_initial_state_is_an_error():
+    y0 = np.zeros(20)
+    y0[0] = np.nan
+    with pytest.raises(ValueError, match=r"y0 has non-finite entries \['y_b'\]"):
+        jt.simulate(VEH, TRACK, V, y0=y0, t1=0.5)
+
+
+class PoisonedTrack(jt.Track):
+    """The paper track whose inputs turn NaN beyond 10 m (a broken user-supplied track)."""
+
+    def inputs(self, s):
+        ti = super().inputs(s)
+        return jt.TrackInputs(*[jnp.where(s > 10.0, jnp.nan, q) for q in ti])
+
+
+def test_failure_mid_run_reports_time_and_station():
+    track = PoisonedTrack(**{k: getattr(TRACK, k) for k in TRACK.__dataclass_fields__})
+    with pytest.raises(jt.SimulationError) as err:
+        jt.simulate(VEH, track, V, t1=1.0, dt_save=0.05)
+    msg = str(err.value)
+    # the front tires meet the NaN first, at s = 10 - l_x - l_g; last good save just before
+    t_good = float(msg.split("t = ")[1].split(" s")[0])
+    assert 0.3 <= t_good <= (10.0 - 2.0) / V, msg
+    assert "s = " in msg
+
+
+@pytest.mark.parametrize("speed", [0.0, -3.0, math.nan, math.inf, "fast"])
+def test_bad_speed(speed):
+    with pytest.raises(ValueError, match=r"speed.*m/s"):
+        jt.simulate(VEH, TRACK, speed)
+
+
+def test_bad_settings_and_shapes():
+    with pytest.raises(ValueError, match="solver must be one of"):
+        jt.SolverSettings(solver="euler")
+    with pytest.raises(ValueError, match="rtol"):
+        jt.SolverSettings(rtol=-1.0)
+    with pytest.raises(ValueError, match=r"y0 must have shape \(20,\)"):
+        jt.simulate(VEH, TRACK, V, y0=np.zeros(3))
+    with pytest.raises(ValueError, match="dt_save"):
+        jt.simulate(VEH, TRACK, V, dt_save=0.0)
+
+
+def test_no_recompile_for_new_parameter_values(monkeypatch):
+    traces = []
+    real = _simulate.solve
+
+    def counting(*a, **k):
+        traces.append(1)
+        return real(*a, **k)
+
+    monkeypatch.setattr(_simulate, "solve", counting)
+    track = jt.Track.from_segments([jt.Straight(20.0)])
+    jt.simulate(VEH, track, V, dt_save=0.05)
+    n = len(traces)
+    jt.simulate(VEH.replace(K_g=300e3, m_b=7000.0), track, V, dt_save=0.05)
+    assert len(traces) == n  # same shapes, new values: the compiled run is reused
