@@ -181,7 +181,9 @@ class VehicleParams(eqx.Module):
         values: dict[str, float] = {}
         for key, value in data.items():
             if key not in by_key:
-                hint = [k for k in by_key if k.split("_")[0] == key.split("_")[0]]
+                # a bare field name ("K_g") gets its unit-bearing key; else a close match
+                hint = ([toml_key(key)] if key in FIELDS else
+                        [k for k in by_key if k.split("_")[0] == key.split("_")[0]])
                 raise ValueError(
                     f"{source}: unknown key {key!r}"
                     + (f" (did you mean {hint[0]!r}?)" if hint else "")
