@@ -14,6 +14,8 @@ import sys
 # One line per sub-command module (jaxtrack/commands/<name>.py).
 COMMANDS = [
     "simulate",
+    "modes",
+    "reproduce",
 ]
 
 

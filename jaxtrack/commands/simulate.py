@@ -56,6 +56,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=1e-8, metavar="X",
                    help="relative tolerance of the step-size controller (default: 1e-8)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
+    from jaxtrack.commands import active  # --controller {none,lqr,paper} and its options
+
+    active.add_arguments(p)
     p.set_defaults(func=run)
     return p
 
@@ -132,10 +135,20 @@ def run(args: argparse.Namespace) -> int:
                                     g=float(vehicle.g))
         wall["plots_s"] = time.perf_counter() - t0
         written += [p.name for p in paths]
+    # Active guidance (--controller): the active run beside this passive one.
+    from jaxtrack.commands import active
+
+    files, active_summary = active.run_active(args, vehicle, track, settings, traj, out,
+                                              plots=not args.no_plots)
+    written += files
+    if active_summary is not None:
+        summary["active"] = active_summary
     summary["run"]["files"] = written
     jt.write_json(out / "summary.json", summary)
 
     print(format_table(summary))
+    if active_summary is not None:
+        print(active.format_comparison(active_summary))
     print(f"wrote {len(written)} files to {out}/: {', '.join(written)}")
     return 0
 

@@ -1,0 +1,121 @@
+"""Active guidance options of ``jaxtrack simulate`` (``--controller {none,lqr,paper}``).
+
+Not a sub-command of its own: ``jaxtrack/commands/simulate.py`` calls :func:`add_arguments`
+on its parser and :func:`run_active` after its passive run. With a controller, the active run
+is simulated on the same track and time grid, and the passive and active time histories are
+written side by side (``active_vs_passive.csv``, units in the column names) with the paper's
+Figures 9-11 (body lateral displacement, body yaw angle, front inner guide force) and the
+actuator forces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+CONTROLLERS = ("none", "lqr", "paper")
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}"
+                                         ) from None
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Add the controller options to a parser."""
+    g = p.add_argument_group("active guidance")
+    g.add_argument("--controller", choices=CONTROLLERS, default="none",
+                   help="none (passive, default); lqr: LQR designed on the linearised model "
+                        "with --q/--r; paper: the printed gain of eq. (11), columns read "
+                        "[y_b, phi_b, dy_b, dphi_b] (docs/reproduction.md). With a controller "
+                        "the passive run is simulated too and both are compared")
+    g.add_argument("--q", type=_floats, default=None, metavar="Q1,Q2,Q3,Q4",
+                   help="LQR state weights on [y_b, dy_b, phi_b, dphi_b] (default: the "
+                        "printed 1,4,5,1)")
+    g.add_argument("--r", type=float, default=None, metavar="R",
+                   help="LQR input weight, R = r I [1/N^2] (default: the printed 1e-10)")
+    g.add_argument("--lqr-model", choices=("body", "truncated", "full"), default="body",
+                   help="model the LQR is designed on (default: body, the condensed body "
+                        "model; full feeds back all 20 states)")
+    g.add_argument("--u-max", type=float, default=float("inf"), metavar="N",
+                   help="actuator force limit [N] (default: none)")
+    g.add_argument("--tau", type=float, default=0.0, metavar="S",
+                   help="first-order actuator time constant [s] (default: 0, no lag)")
+
+
+def make_controller(args: argparse.Namespace, vehicle, speed: float):
+    """The :class:`~jaxtrack.Controller` the options ask for (None: passive)."""
+    import jaxtrack as jt
+    from jaxtrack._guidance import PAPER_Q_DIAG, PAPER_R
+
+    if args.controller == "none":
+        return None
+    if args.controller == "paper":
+        return jt.paper_controller(u_max=args.u_max, tau=args.tau)
+    q = PAPER_Q_DIAG if args.q is None else args.q
+    if len(q) != 4:
+        raise ValueError(f"--q needs 4 weights (y_b, dy_b, phi_b, dphi_b), got {len(q)}")
+    r = PAPER_R if args.r is None else args.r
+    return jt.lqr_controller(vehicle, speed, q, r, model=args.lqr_model, u_max=args.u_max,
+                             tau=args.tau)
+
+
+def describe(args: argparse.Namespace, controller) -> dict[str, Any]:
+    """JSON description of the controller (kind, gain, limits)."""
+    import numpy as np
+
+    return {"kind": args.controller, "K": np.asarray(controller.K).tolist(),
+            "Q_diag": args.q, "R": args.r, "lqr_model": args.lqr_model,
+            "u_max_N": float(args.u_max), "tau_s": float(args.tau), "lag": controller.lag}
+
+
+def run_active(args: argparse.Namespace, vehicle, track, settings, passive, out: Path,
+               *, plots: bool = True) -> tuple[list[str], dict[str, Any] | None]:
+    """Simulate the active case next to ``passive``; write the comparison files.
+
+    Returns ``(file names written, summary dict)``, or ``([], None)`` without a controller.
+    """
+    import jaxtrack as jt
+
+    controller = make_controller(args, vehicle, args.speed)
+    if controller is None:
+        return [], None
+    t0 = time.perf_counter()
+    active = jt.simulate(vehicle, track, args.speed, controller=controller,
+                         dt_save=args.dt_save, settings=settings)
+    wall = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    jt.write_csv(out / "active_vs_passive.csv", jt.side_by_side(passive, active))
+    written = ["active_vs_passive.csv"]
+    if plots:
+        from jaxtrack import plots_active
+
+        runs = {"passive": passive.columns(), f"active ({args.controller})": active.columns()}
+        written += [p.name for p in plots_active.plot_active(runs, out)]
+    from jaxtrack._reproduce import simulation_table
+
+    table = simulation_table({"passive": passive, "active": active})
+    return written, {"controller": describe(args, controller), "wall_time_s": wall,
+                     "comparison": table, "active_summary": active.summary()}
+
+
+def format_comparison(active_summary: dict[str, Any]) -> str:
+    """The passive/active peaks as printed by ``jaxtrack simulate --controller ...``."""
+    c = active_summary["comparison"]
+    p, a = c["passive"], c["active"]
+    kind = active_summary["controller"]["kind"]
+    return "\n".join([
+        "",
+        f"  active guidance ({kind}) vs passive:",
+        f"    peak |y_b|   {p['peak_abs_y_body_mm']:9.4f} -> {a['peak_abs_y_body_mm']:9.4f} mm"
+        f"   ({a['reduction_pct_y_body_mm']:+.1f} % reduction)",
+        f"    peak |phi_b| {p['peak_abs_yaw_body_mrad']:9.4f} -> "
+        f"{a['peak_abs_yaw_body_mrad']:9.4f} mrad ({a['reduction_pct_yaw_body_mrad']:+.1f} % "
+        "reduction)",
+        f"    peak |actuator force| {a['peak_abs_actuator_force_N']:.1f} N",
+    ])

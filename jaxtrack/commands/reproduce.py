@@ -1,0 +1,100 @@
+"""``jaxtrack reproduce``: the reproduction report of section 4 (active guidance).
+
+Writes ``DIR/reproduction.md`` (tables and figures), its JSON twin ``DIR/reproduction.json``,
+the passive/active time histories side by side (``DIR/reproduction_timeseries.csv``) and the
+figures under ``DIR/figures/``. ``jaxtrack reproduce --out docs --no-timeseries``
+regenerates docs/reproduction.md (without the 1.5 MB CSV).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``reproduce`` on the CLI's sub-parsers."""
+    p = subparsers.add_parser(
+        "reproduce", help="reproduce section 4 (eigenvalues, gains, active vs passive runs)",
+        description="Compare the model with every number of the paper's section 4 (passive "
+                    "and active eigenvalues, the printed gain K, the printed weights Q, R), "
+                    "check the printed numbers for consistency, and simulate the passive and "
+                    "active runs of Figures 9-11.")
+    p.add_argument("--out", type=Path, default=Path("results/reproduce"), metavar="DIR",
+                   help="output directory (default: results/reproduce)")
+    p.add_argument("--speed", type=float, default=20.0, metavar="M/S",
+                   help="forward speed [m/s] (default: the paper's 20)")
+    p.add_argument("--no-sim", action="store_true",
+                   help="skip the simulations and figures (tables only)")
+    p.add_argument("--no-timeseries", action="store_true",
+                   help="do not write the (1.5 MB) time-history CSV (docs/ uses this)")
+    p.add_argument("--json", action="store_true",
+                   help="print the JSON report to stdout instead of the findings")
+    p.set_defaults(func=run)
+    return p
+
+
+RUN_LABELS = ("passive", "active, printed K", "active, LQR of printed Q, R")
+
+
+def simulate_runs(vehicle, speed: float, dt_save: float = 0.01):
+    """The passive run and the two active runs on the paper's track."""
+    import jaxtrack as jt
+
+    track = jt.Track.paper()
+    ctrls = (None, jt.paper_controller(), jt.lqr_controller(vehicle, speed))
+    return {label: jt.simulate(vehicle, track, speed, controller=c, dt_save=dt_save)
+            for label, c in zip(RUN_LABELS, ctrls, strict=True)}
+
+
+def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool = True,
+                 timeseries: bool = True) -> dict[str, Any]:
+    """Compute the report and write it to ``out``; returns the report dict."""
+    import jaxtrack as jt
+    from jaxtrack._reproduce import render_markdown, reproduce
+
+    vehicle = vehicle or jt.VehicleParams.paper()
+    out.mkdir(parents=True, exist_ok=True)
+    runs = simulate_runs(vehicle, speed) if simulate else None
+    rep = reproduce(vehicle, speed, runs=runs)
+    figures = {}
+    files = ["reproduction.md", "reproduction.json"]
+    if runs:
+        from jaxtrack import plots_active
+
+        cols = {k: v.columns() for k, v in runs.items()}
+        paths = plots_active.plot_active(cols, out / "figures", "reproduction_")
+        captions = ("Figure 9: body lateral displacement, passive and active",
+                    "Figure 10: body yaw angle, passive and active",
+                    "Figure 11: front inner guide force (spring; dashed: spring + actuator)",
+                    "Actuator forces of the two active runs")
+        figures = {c: p.relative_to(out).as_posix() for c, p in zip(captions, paths,
+                                                                   strict=True)}
+        files += list(figures.values())
+        if timeseries:  # passive and active (printed K) side by side
+            labels = list(runs)
+            jt.write_csv(out / "reproduction_timeseries.csv",
+                         jt.side_by_side(runs[labels[0]], runs[labels[1]]))
+            files.append("reproduction_timeseries.csv")
+    rep["files"] = files
+    rep["command"] = ("jaxtrack reproduce" + ("" if simulate else " --no-sim")
+                      + ("" if timeseries else " --no-timeseries"))
+    (out / "reproduction.md").write_text(render_markdown(rep, figures) + "\n")
+    jt.write_json(out / "reproduction.json", rep)
+    return rep
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``reproduce`` command; returns the exit status."""
+    rep = write_report(args.out, speed=args.speed, simulate=not args.no_sim,
+                       timeseries=not args.no_timeseries)
+    if args.json:
+        print(json.dumps(json.loads((args.out / "reproduction.json").read_text()), indent=2))
+        return 0
+    print(f"jaxtrack reproduce: v = {args.speed:g} m/s; findings:")
+    for i, f in enumerate(rep["flags"], 1):
+        print(f"  {i}. {f}")
+    print(f"wrote {len(rep['files'])} files to {args.out}/: {', '.join(rep['files'])}")
+    return 0
