@@ -293,6 +293,24 @@ def _flags(rep) -> list[str]:
     f.append("Read as stated, the printed K is not an LQR gain for any diagonal Q: relative "
              f"residual {stated_inv['relative_residual']:.2f}, P "
              f"{'positive definite' if stated_inv['P_positive_definite'] else 'indefinite'}.")
+    sim = rep.get("simulation")
+    if sim and len(sim) > 1:
+        (lp, p), (la, a) = list(sim.items())[:2]
+
+        def width(r, key):
+            return r[key][1] - r[key][0]
+
+        f.append(f"Figure 11 ('the guiding forces also decrease violently') is not reproduced: "
+                 f"in the run '{la}' the front inner guide-spring force spans "
+                 f"{width(a, 'front_inner_spring_force_range_N'):.0f} N against "
+                 f"{width(p, 'front_inner_spring_force_range_N'):.0f} N ({lp}), and its spring + "
+                 f"actuator load (what the guiding tires carry) spans "
+                 f"{width(a, 'front_inner_unit_force_range_N'):.0f} N against "
+                 f"{width(p, 'front_inner_unit_force_range_N'):.0f} N; the body motion is "
+                 f"reduced as in Figures 9-10 (peak |y_b| -{a['reduction_pct_y_body_mm']:.0f} "
+                 f"%, peak |phi_b| -{a['reduction_pct_yaw_body_mrad']:.0f} %). The feedback "
+                 "holds the body on the track centreline, away from the rail chord it would "
+                 "follow, so it loads the springs instead of relieving them.")
     slow = max(abs(c["yaw"]["slow_limit"]) for c in rep["consistency"]["cheap_control"].values())
     f.append("Four real closed-loop poles are what LQR gives in the cheap-control regime "
              "(each channel tends to a slow pole -sqrt(q_pos/q_vel) and a fast one), so their "

@@ -104,7 +104,7 @@ def test_reproduce_command_writes_report(tmp_path, runs, capsys):
     # the report flags the inconsistencies of the printed numbers
     text = " ".join(rep["flags"])
     assert "stated column order" in text and "do not give the printed K" in text
-    assert "Trace test" in text
+    assert "Trace test" in text and "Figure 11" in text
     assert {a["name"] for a in rep["assumptions"]} >= {"K_g", "C_g"}
     md = (out / "reproduction.md").read_text()
     assert "## Findings" in md and "figures/reproduction_figure9_lateral_displacement.png" in md
