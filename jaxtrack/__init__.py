@@ -59,6 +59,7 @@ from ._simulate import (  # noqa: E402
     simulate as simulate,
     solve as solve,
 )
+from ._sweep import SweepResult as SweepResult, sweep as sweep  # noqa: E402
 from ._track import (  # noqa: E402
     Arc as Arc,
     Straight as Straight,
