@@ -88,7 +88,9 @@ class PoisonedTrack(jt.Track):
 def test_failure_mid_run_reports_time_and_station():
     track = PoisonedTrack(**{k: getattr(TRACK, k) for k in TRACK.__dataclass_fields__})
     with pytest.raises(jt.SimulationError) as err:
-        jt.simulate(VEH, track, V, t1=1.0, dt_save=0.05)
+        # a small step budget: a NaN right-hand side is retried with ever smaller steps
+        jt.simulate(VEH, track, V, t1=1.0, dt_save=0.05,
+                    settings=jt.SolverSettings(max_steps=2000))
     msg = str(err.value)
     # the front tires meet the NaN first, at s = 10 - l_x - l_g; last good save just before
     t_good = float(msg.split("t = ")[1].split(" s")[0])
