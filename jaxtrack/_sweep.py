@@ -418,7 +418,7 @@ def _compiled(cfg: _Config, args) -> tuple[Any, float]:
     """The compiled chunk function for ``cfg`` and the shapes of ``args``, and its compile
     time [s] (0 when cached): one compilation per configuration and chunk shape."""
     leaves, tree = jax.tree.flatten(args)
-    key = (cfg, tree, tuple((np.shape(x), np.result_type(x)) for x in leaves))
+    key = (cfg, tree, tuple((np.shape(x), str(getattr(x, 'dtype', type(x)))) for x in leaves))
     if key in _EXECUTABLES:
         return _EXECUTABLES[key], 0.0
     t0 = time.perf_counter()
@@ -440,11 +440,14 @@ def _tabulate_fn():
 
 @functools.lru_cache(maxsize=8)
 def _stiffness_fn():
-    def rho(veh, v, controller):
-        m = Model(veh, _Straight(), v, 0.0, controller)
+    def jac(veh, v, controller):
+        # At rest on straight track, and with the spring at its stop's stiffness (the stiffest
+        # state the piecewise-linear spring reaches; contact loss only removes stiffness).
         n = N_STATES + (0 if controller is None else controller.n_states)
-        return jax.jacfwd(vector_field, argnums=1)(0.0, jnp.zeros(n), m)
-    return jax.jit(jax.vmap(rho, in_axes=(0, 0, None)))
+        stop = eqx.tree_at(lambda p: p.K_g, veh, jnp.maximum(veh.K_g, veh.K_stop))
+        return jnp.stack([jax.jacfwd(vector_field, argnums=1)(
+            0.0, jnp.zeros(n), Model(p, _Straight(), v, 0.0, controller)) for p in (veh, stop)])
+    return jax.jit(jax.vmap(jac, in_axes=(0, 0, None)))
 
 
 # ------------------------------------------------------------------------- the result
@@ -633,7 +636,8 @@ def _fetch(tree, n_processes: int):
 def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
           speeds: Any = 20.0, controller=None, s0: float = 0.0,
           duration: float | None = None, n_save: int = 1201, method: str = "rk4",
-          max_step: float = 1e-3, settings: SolverSettings | None = None,
+          rk4_steps: int = 24_000, max_step: float | None = None,
+          settings: SolverSettings | None = None,
           histories: bool = False, chunk_size: int | None = None, devices=None,
           progress: bool = True, steady_fraction: float = 0.1, **grid: Any) -> SweepResult:
     """Run the model over the Cartesian product of ``speeds`` and the ``grid`` fields.
@@ -652,10 +656,14 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         n_save: samples per run, at the same fractions of each member's duration (static).
         method: ``"rk4"`` (default, fastest: fixed steps, shared track evaluation) or
             ``"adaptive"`` (diffrax with ``settings``, as :func:`jaxtrack.simulate`).
-        max_step: RK4's largest step [s] (default 1 ms: guide forces within ~1e-3 N of a
-            tight reference on the paper's run, docs/sweeps.md); the step count is rounded up
-            to a bucket so that nearby values share a compilation, and raised where RK4's
-            stability limit (from the Jacobian at rest of every member) needs it.
+        rk4_steps: RK4 steps per run (static: part of the compiled shape), each member's
+            step being its own duration / ``rk4_steps``. The default 24 000 gives 0.83 ms on
+            the paper's longest run (12 m/s, 20 s): guide forces within ~2e-4 N and lateral
+            accelerations within ~1e-7 m/s^2 of a tight reference, the accuracy of the default
+            adaptive run (docs/sweeps.md). Raised, which recompiles, only where RK4's stability
+            limit (from the Jacobian at rest of every member) needs more.
+        max_step: optional largest RK4 step [s]: raises the step count to reach it (then the
+            count depends on the slowest member's duration, so new speeds may recompile).
         settings: :class:`~jaxtrack.SolverSettings` of the adaptive method (default: default).
         histories: also return the time series of every quantity (memory: n_save per
             member and quantity).
@@ -689,8 +697,10 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         raise ValueError(f"sweep: method = {method!r} must be one of {METHODS}")
     if not (isinstance(n_save, int | np.integer) and n_save >= 2):
         raise ValueError(f"sweep: n_save = {n_save!r} must be an integer >= 2")
-    if not (max_step > 0 and math.isfinite(max_step)):
+    if max_step is not None and not (max_step > 0 and math.isfinite(max_step)):
         raise ValueError(f"sweep: max_step = {max_step} s must be positive and finite")
+    if not (isinstance(rk4_steps, int | np.integer) and rk4_steps >= 1):
+        raise ValueError(f"sweep: rk4_steps = {rk4_steps!r} must be a positive integer")
     if not 0 < steady_fraction <= 1:
         raise ValueError(f"sweep: steady_fraction = {steady_fraction} must be in (0, 1]")
     if duration is not None and not (duration > 0 and math.isfinite(duration)):
@@ -744,7 +754,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     chunk_size = int(n_dev * math.ceil(chunk_size / n_dev))
     steady_k = max(1, int(round(steady_fraction * n_save)))
 
-    # RK4: step count from max_step and the stability limit of every member.
+    # RK4: the step count (static), raised where a member's stability limit needs it.
     n_sub = 0
     t1_all = (np.full(n_total, float(duration)) if duration is not None
               else (length - s0) / values["speed"])
@@ -753,8 +763,13 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         rho = _spectral_radius(vehicle, values, vehicle_fields, controller)
         h_stab = _RK4_STABILITY / rho  # largest stable step of each member [s]
         dt_save = t1_all / (n_save - 1)
-        need = int(max(np.max(np.ceil(dt_save / max_step)), np.max(np.ceil(dt_save / h_stab))))
-        n_sub = _bucket(need)
+        n_sub = math.ceil(rk4_steps / (n_save - 1))
+        if max_step is not None:
+            n_sub = max(n_sub, _bucket(int(np.max(np.ceil(dt_save / max_step)))))
+        need = int(np.max(np.ceil(dt_save / h_stab)))
+        if need > n_sub:
+            n_sub = _bucket(need)
+        limit = np.minimum(h_stab, np.inf if max_step is None else 1.25 * max_step)
         for _ in range(len(_STEP_BUCKETS) + 8):
             try:
                 plans = {g: _group_plan(track, vehicle, values, members[0], group_axes, s0,
@@ -763,8 +778,8 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
             except ValueError:  # more breaks in one save interval than steps
                 n_sub = _bucket(n_sub + 1)
                 continue
-            worst = max(np.max(t1_all[m] * plans[g][0].max() / np.minimum(
-                h_stab[m], 1.25 * max_step)) for g, m in enumerate(groups))
+            worst = max(np.max(t1_all[m] * plans[g][0].max() / limit[m])
+                        for g, m in enumerate(groups))
             if worst <= 1.0:
                 break
             n_sub = _bucket(n_sub + 1)
@@ -851,11 +866,13 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         "s0_m": float(s0), "compile_s": compile_s, "run_s": run_s,
         "total_s": time.perf_counter() - t_start, "failed": int(failed.sum()),
     }
-    return SweepResult(axes, units, summary, failed, hist, np.linspace(0.0, 1.0, n_save), info)
+    return SweepResult(axes, units, summary, failed.reshape(shape), hist,
+                       np.linspace(0.0, 1.0, n_save), info)
 
 
 def _spectral_radius(vehicle, values, vehicle_fields, controller) -> np.ndarray:
-    """Largest |eigenvalue| [1/s] of each member's Jacobian at rest on straight track."""
+    """Largest |eigenvalue| [1/s] of each member's Jacobian at rest on straight track (also
+    with the guide spring at its stop's stiffness)."""
     n = len(values["speed"])
     out = np.empty(n)
     f = _stiffness_fn()
@@ -865,7 +882,7 @@ def _spectral_radius(vehicle, values, vehicle_fields, controller) -> np.ndarray:
         vehs = jax.tree.map(lambda x: jnp.broadcast_to(x, (step,) + jnp.shape(x)), vehicle)
         vehs = _with(vehs, tuple(vehicle_fields), [values[k][sl] for k in vehicle_fields])
         J = np.asarray(f(vehs, jnp.asarray(values["speed"][sl]), controller))
-        out[i:i + step] = np.max(np.abs(np.linalg.eigvals(J)), axis=-1)[:n - i]
+        out[i:i + step] = np.max(np.abs(np.linalg.eigvals(J)), axis=(-2, -1))[:n - i]
     return out
 
 

@@ -16,6 +16,8 @@ COMMANDS = [
     "simulate",
     "modes",
     "reproduce",
+    "tune",
+    "sweep",
 ]
 
 

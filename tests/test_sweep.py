@@ -1,0 +1,294 @@
+"""Tests of jaxtrack.sweep: equality with single runs, sharding, chunking, compile count,
+bad input, failed members, the tabulated track, the result's I/O and the NumPy port.
+
+Runs on a shortened track (10 m straight, 20 m transition, 30 m arc) with 61 samples, so each
+compiled configuration costs a few seconds; the grid fixtures are shared by module scope.
+"""
+
+import importlib.util
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import jaxtrack as jt
+from jaxtrack import _sweep
+from jaxtrack._dynamics import Model, vector_field
+
+ROOT = Path(__file__).resolve().parents[1]
+N_SAVE = 61
+STEPS = 2400  # RK4 steps per run: 1.7 ms at 15 m/s on the 60 m track
+SPEEDS = [15.0, 20.0]
+K_G = [200e3, 240e3]
+
+
+def short_track():
+    return jt.Track.from_segments([jt.Straight(10.0), jt.Transition(20.0),
+                                   jt.Arc(30.0, 720.0, 0.09)], name="short")
+
+
+@pytest.fixture(scope="module")
+def track():
+    return short_track()
+
+
+@pytest.fixture(scope="module")
+def rk4(track):
+    return jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, rk4_steps=STEPS,
+                    progress=False)
+
+
+@pytest.fixture(scope="module")
+def adaptive(track):
+    return jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, method="adaptive",
+                    progress=False)
+
+
+def _rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-300))
+
+
+# ----------------------------------------------------------------------- bad input
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"K_gg": [1.0]}, "unknown field 'K_gg'"),
+    ({"K_g": []}, r"K_g is empty; give at least one value in N/m"),
+    ({"K_g": [240e3, float("nan")]}, r"K_g = nan N/m is not finite"),
+    ({"l_x": [[1.0, 2.0]]}, r"l_x must be a 1-D array of values in m, got shape \(1, 2\)"),
+    ({"F_p": [3000.0, -1.0]}, r"F_p = -1.0 N must be positive"),
+    ({"kinds": [1.0]}, "'kinds' is static configuration"),
+    ({"rtol": [1e-6]}, "static solver setting"),
+    ({"cant_base": [1.7]}, "'cant_base' is only read when a Track is built"),
+    ({"seg_length": [1.0]}, "per-segment array"),
+    ({"speeds": [0.0, 12.0]}, r"speed = 0.0 m/s must be positive"),
+    ({"speeds": [np.inf]}, r"speed = inf m/s is not finite"),
+    ({"speeds": "fast"}, r"speed = 'fast' must be numbers in m/s"),
+    ({"smoothing": [-1.0]}, r"smoothing = -1.0 m must be >= 0"),
+])
+def test_bad_grid_input_is_a_clear_error(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        jt.sweep(**kwargs)
+
+
+def test_bad_arguments():
+    with pytest.raises(ValueError, match="method = 'euler'"):
+        jt.sweep(method="euler")
+    with pytest.raises(ValueError, match="n_save = 1"):
+        jt.sweep(n_save=1)
+    with pytest.raises(ValueError, match="s0 = 500.0 m must lie on the track"):
+        jt.sweep(s0=500.0)
+
+
+# -------------------------------------------------------------- equality with simulate
+
+def test_adaptive_sweep_equals_single_simulate_runs(adaptive, track):
+    """Same solver settings: peaks and steady values as jaxtrack.simulate, to 1e-6."""
+    for i, v in enumerate(SPEEDS):
+        for j, k in enumerate(K_G):
+            t1 = float(track.length) / v
+            traj = jt.simulate(jt.VehicleParams.paper().replace(K_g=k), track, v,
+                               dt_save=t1 / (N_SAVE - 1))
+            assert len(traj.t) == N_SAVE
+            q = traj.summary()["quantities"]
+            for name in _sweep.QUANTITIES[:-1]:
+                a = adaptive.summary[f"peak_{name}"][i, j]
+                assert a == pytest.approx(q[name]["peak"], rel=1e-6, abs=1e-12), name
+                a = adaptive.summary[f"steady_{name}"][i, j]
+                assert a == pytest.approx(q[name]["steady"], rel=1e-6, abs=1e-12), name
+            # Batched arithmetic differs in the last bits, and the accept/reject pattern of a
+            # stability-limited step controller follows round-off: the step counts differ by
+            # a few per cent (measured: 2385 against 2383, 2073 against 2027), the results not.
+            assert adaptive.summary["num_steps"][i, j] == pytest.approx(int(traj.num_steps),
+                                                                       rel=0.1)
+            assert adaptive.summary["duration_s"][i, j] == pytest.approx(t1, rel=1e-14)
+    assert not adaptive.failed.any()
+
+
+def test_rk4_matches_adaptive(rk4, adaptive):
+    """The default fixed-step method agrees with diffrax's adaptive Tsit5 (rtol 1e-8)."""
+    assert rk4.info["method"] == "rk4" and rk4.info["rk4_steps"] >= N_SAVE - 1
+    for key, a in adaptive.summary.items():
+        if key.startswith(("peak_", "steady_")) and "yaw_rate" not in key:
+            scale = np.max(np.abs(a))  # relative to the quantity's size over the grid
+            assert np.max(np.abs(rk4.summary[key] - a)) <= 1e-6 * scale, key
+    # the yaw rate's steady value is ~0 on the arc: compare to its peak
+    for key in ("peak_yaw_rate_body_rad_s", "steady_yaw_rate_body_rad_s"):
+        scale = np.max(np.abs(adaptive.summary["peak_yaw_rate_body_rad_s"]))
+        assert np.max(np.abs(rk4.summary[key] - adaptive.summary[key])) <= 1e-6 * scale
+
+
+# ------------------------------------------------------------- compile, chunk, shard
+
+def test_new_values_of_the_same_shape_do_not_recompile(rk4, track):
+    before = dict(_sweep.TRACES)
+    res = jt.sweep(track=track, speeds=[16.0, 19.0], K_g=[210e3, 230e3], n_save=N_SAVE,
+                   rk4_steps=STEPS, progress=False)
+    assert dict(_sweep.TRACES) == before
+    assert res.info["compile_s"] == 0.0
+    assert not res.failed.any()
+
+
+def test_chunked_equals_unchunked_and_histories(rk4, track):
+    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, rk4_steps=STEPS,
+                   chunk_size=3, histories=True, progress=False)
+    assert res.info["n_chunks"] == 2 and rk4.info["n_chunks"] == 1
+    for key in rk4.summary:
+        np.testing.assert_allclose(res.summary[key], rk4.summary[key], rtol=1e-12, atol=0)
+    h = res.histories["lat_accel_body_m_s2"]
+    assert h.shape == (2, 2, N_SAVE)
+    i = np.argmax(np.abs(h), axis=-1)
+    np.testing.assert_allclose(np.take_along_axis(h, i[..., None], -1)[..., 0],
+                               rk4.summary["peak_lat_accel_body_m_s2"], rtol=1e-12)
+    np.testing.assert_allclose(res.times()[..., -1], res.summary["duration_s"])
+
+
+def test_sharded_over_four_cpu_devices_equals_one_device(rk4, tmp_path):
+    script = textwrap.dedent(f"""
+        import json, sys
+        import numpy as np
+        import jax
+        import jaxtrack as jt
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from test_sweep import short_track
+        assert len(jax.devices()) == 4, jax.devices()
+        res = jt.sweep(track=short_track(), speeds={SPEEDS}, K_g={K_G}, n_save={N_SAVE},
+                       rk4_steps={STEPS}, progress=False)
+        json.dump({{"devices": res.info["devices"], "chunk": res.info["chunk_size"],
+                   "summary": {{k: np.asarray(v, float).tolist()
+                               for k, v in res.summary.items()}}}},
+                  open(sys.argv[1], "w"))
+    """)
+    out = tmp_path / "sharded.json"
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4",
+           "JAX_PLATFORMS": "cpu"}
+    subprocess.run([sys.executable, "-c", script, str(out)], check=True, env=env, cwd=ROOT,
+                   timeout=300)
+    data = json.loads(out.read_text())
+    assert len(data["devices"]) == 4 and data["chunk"] == 4
+    for key, v in data["summary"].items():
+        np.testing.assert_allclose(np.asarray(v, float), np.asarray(rk4.summary[key], float),
+                                   rtol=1e-12, atol=1e-300, err_msg=key)
+
+
+# ----------------------------------------------------------------- failed members
+
+def test_failed_member_is_nan_flagged_and_warned(track):
+    """A C.G. height of 1e300 m overflows the cant-rate inertia term in the transition: that
+    run becomes non-finite; the sweep goes on, the run is NaN and flagged, the other intact."""
+    with pytest.warns(RuntimeWarning, match=r"1 of 2 runs failed.*h_c=1e\+300 m"):
+        res = jt.sweep(track=track, speeds=20.0, h_c=[0.83, 1e300], n_save=N_SAVE,
+                       rk4_steps=STEPS, progress=False)
+    assert res.failed.tolist() == [[False, True]]
+    for key, v in res.summary.items():
+        if key.startswith(("peak_", "steady_")):
+            assert np.isfinite(v[0, 0]) and np.isnan(v[0, 1]), key
+    assert not res.summary["contact_lost"][0, 1]
+
+
+@pytest.mark.slow
+def test_adaptive_solver_failure_is_per_member(track):
+    """max_steps reached by the slow run only: it alone is flagged (diffrax result code)."""
+    # measured steps (accepted + rejected, batched): 40 m/s 2640, 15 m/s 3173, 10 m/s more
+    settings = jt.SolverSettings(max_steps=3000)
+    with pytest.warns(RuntimeWarning, match=r"1 of 2 runs failed.*speed=10 m/s"):
+        res = jt.sweep(track=track, speeds=[10.0, 40.0], n_save=N_SAVE, method="adaptive",
+                       settings=settings, progress=False)
+    assert res.failed.tolist() == [True, False]
+    assert np.isnan(res.summary["peak_y_body_m"][0])
+    assert np.isfinite(res.summary["peak_y_body_m"][1])
+
+
+# ------------------------------------------------------------------ the building blocks
+
+def test_tabulated_track_reproduces_the_vector_field(track):
+    """The tabulated stations are exactly those the model reads (checked at random states)."""
+    veh = jt.VehicleParams.paper()
+    rng = np.random.default_rng(1)
+    L = float(track.length)
+    f = jax.jit(vector_field)
+    for tau in (0.05, 0.3, 0.52, 0.9):
+        tab = _sweep._tabulate_fn()(track, veh, 0.0, L, jnp.asarray(tau))
+        for v in (12.0, 20.0):
+            y = jnp.asarray(rng.normal(size=20) * np.tile([1e-3, 1e-2, 1e-3, 1e-2], 5))
+            t = tau * L / v
+            ref = f(t, y, Model(veh, track, v, 0.0))
+            got = f(t, y, Model(veh, tab, v, 0.0))
+            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
+    # a station that is not tabulated reads NaN, never a wrong value
+    assert np.isnan(tab.inputs(1.234).curvature)
+
+
+def test_step_table_cuts_at_breaks():
+    jumps = np.array([0.1, 0.1004, 0.55])
+    h, tau0 = _sweep.step_table(11, 6, jumps)
+    assert h.shape == tau0.shape == (10, 6)
+    np.testing.assert_allclose(h.sum(axis=1), 0.1, rtol=1e-13)
+    ends = np.concatenate([tau0.ravel(), [1.0]])
+    for j in jumps:
+        assert np.min(np.abs(ends - j)) < 1e-15
+    with pytest.raises(ValueError, match="pieces"):
+        _sweep.step_table(11, 2, np.array([0.01, 0.02, 0.03]))
+
+
+def test_result_save_sel_and_columns(rk4, tmp_path):
+    paths = rk4.save(tmp_path)
+    assert [p.name for p in paths] == ["sweep.csv", "axes.json", "summary.json"]
+    cols = jt.read_csv(tmp_path / "sweep.csv")
+    assert list(cols)[:3] == ["speed_m_s", "K_g_N_per_m", "failed"]
+    assert len(cols["speed_m_s"]) == 4
+    np.testing.assert_allclose(cols["peak_lat_accel_body_m_s2"],
+                               rk4.summary["peak_lat_accel_body_m_s2"].ravel(), rtol=1e-9)
+    np.testing.assert_array_equal(cols["K_g_N_per_m"], np.tile(K_G, 2))
+    axes = json.loads((tmp_path / "axes.json").read_text())
+    assert axes["order"] == ["speed", "K_g"] and axes["shape"] == [2, 2]
+    assert axes["axes"]["K_g"]["unit"] == "N/m" and axes["axes"]["speed"]["unit"] == "m/s"
+    sub = rk4.sel(speed=20.0)
+    assert list(sub.axes) == ["K_g"] and sub.summary["peak_y_body_m"].shape == (2,)
+    assert sub.summary["peak_y_body_m"][1] == rk4.summary["peak_y_body_m"][1, 1]
+    with pytest.raises(ValueError, match=r"speed = 13.0 m/s is not on the axis"):
+        rk4.sel(speed=13.0)
+    with pytest.raises(ValueError, match="no axis 'K_gw'"):
+        rk4.sel(K_gw=1.0)
+
+
+def test_cli_value_parsing():
+    from jaxtrack.commands.sweep import parse_param, parse_values
+
+    np.testing.assert_allclose(parse_values("150e3:300e3:7", "--speeds"),
+                               np.linspace(150e3, 300e3, 7))
+    np.testing.assert_allclose(parse_values("12, 16,20", "--speeds"), [12, 16, 20])
+    name, vals = parse_param("F_p=3000")
+    assert name == "F_p" and vals.tolist() == [3000.0]
+    for bad in ("1:2", "1:2:3.5", "a,b", "1:2:0"):
+        with pytest.raises(ValueError, match="start:stop:num"):
+            parse_values(bad, "--speeds")
+    with pytest.raises(ValueError, match="NAME="):
+        parse_param("K_g")
+
+
+def test_numpy_port_matches_the_vector_field(track):
+    """benchmarks/_numpy_model.py (the scipy baseline) is the same model, to 1e-10."""
+    spec = importlib.util.spec_from_file_location(
+        "_numpy_model", ROOT / "benchmarks" / "_numpy_model.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    veh = jt.VehicleParams.paper().replace(K_g=210e3, l_x=1.9)
+    tr = jt.Track.paper()
+    f = jax.jit(vector_field)
+    rng = np.random.default_rng(2)
+    for v in (12.0, 20.0):
+        nm = mod.NumpyModel(veh, tr, v)
+        m = Model(veh, tr, v, 0.0)
+        for _ in range(25):
+            t = rng.uniform(-0.5, float(tr.length) / v + 0.5)
+            y = rng.normal(size=20) * np.tile([1e-3, 1e-2, 1e-3, 1e-2], 5)
+            ref = np.asarray(f(t, jnp.asarray(y), m))
+            np.testing.assert_allclose(nm(t, y), ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
