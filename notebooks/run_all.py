@@ -114,8 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{mode}] {p.name}: {elapsed:.1f} s", flush=True)
     timings["cores"] = os.cpu_count()
     args.timings.write_text(json.dumps(timings, indent=2, sort_keys=True) + "\n")
-    total = sum(v for v in record.values() if v)
-    print(f"[{mode}] total {total:.1f} s on {os.cpu_count()} cores; written {args.timings}")
+    total = sum(record[p.stem] or 0.0 for p in paths)
+    print(f"[{mode}] total {total:.1f} s for {len(paths)} notebooks on {os.cpu_count()} cores; "
+          f"written {args.timings}")
     if failed:
         print(f"[{mode}] failed: {', '.join(failed)}")
     return 1 if failed else 0
