@@ -319,10 +319,16 @@ for j, qn in enumerate(Q_NAMES):
 # The numerator for all 21 parameters is the last row of the same Jacobian, evaluated at the
 # critical point (3000 N, $v_\text{crit}$; the speed is a traced argument, so no recompilation).
 # The denominator is a central finite difference over the speed: reverse-mode derivatives
-# *with respect to the speed* through `jaxtrack.solve` are wrong (measured: -431 m/(m/s)
-# against -1.5e-4 by finite differences at 20 m/s), because the solver's step-clipping times
-# at the track's breakpoints move with the speed; derivatives with respect to vehicle
-# parameters do not touch them and agree with finite differences (checked above).
+# *with respect to the speed* through `jaxtrack.solve` are wrong once the run has passed a
+# track breakpoint (measured: $\partial y_b(3\,\text{s})/\partial v$ at 30 m/s is
+# +1.8 m/(m/s) by `jax.grad` against -6.4e-4 by finite differences), because the instants onto
+# which the solver clips its steps, where the smoothed track inputs have kinks, move with the
+# speed. Derivatives with respect to the vehicle parameters do not move them and agree with
+# finite differences (checked above).
+#
+# At the critical point the least-loaded tire is inside the rounded part of the contact law
+# (the last 5 N of force), where its deflection responds more to the preload than the static
+# $1/(2K_{gw})$; the ratio of the two derivatives is what the theorem needs.
 
 # %%
 v_c = jnp.asarray(lo[i3000])  # the last speed with contact: delta_min just above 0
@@ -333,9 +339,9 @@ d_dv = (float(peaks_fn(vehicle, v_c + h_v)[4]) - float(peaks_fn(vehicle, v_c - h
 d_dp = np.array([float(getattr(Jc, n)[4]) for n in names])
 dvc_dp = -d_dp / d_dv
 print(f"at (3000 N, {float(v_c):.2f} m/s): d delta_min/dv = {d_dv * 1e3:.4f} mm/(m/s), "
-      f"d delta_min/dF_p = {d_dp[names.index('F_p')] * 1e6:.4f} um/N "
-      f"(1/(2 K_gw) = {1e6 / (2 * float(vehicle.K_gw)):.4f}: in the linear range the load "
-      f"transfer does not depend on the preload)  [{time.perf_counter() - t0:.1f} s]")
+      f"d delta_min/dF_p = {d_dp[names.index('F_p')] * 1e6:.4f} um/N (static deflection "
+      f"per newton of preload 1/(2 K_gw) = {1e6 / (2 * float(vehicle.K_gw)):.4f})  "
+      f"[{time.perf_counter() - t0:.1f} s]")
 slope_ift = dvc_dp[names.index("F_p")]
 slope_bis = (v_crit[i3000 + 1] - v_crit[i3000 - 1]) / (BISECT_PRELOADS[i3000 + 1]
                                                       - BISECT_PRELOADS[i3000 - 1])
@@ -368,20 +374,34 @@ plt.show()
 # %% [markdown]
 # ## What this notebook found
 #
-# * **Contact window.** At the paper's 3000 N preload every guiding tire stays in contact up to
-#   the printed critical speed (about 2x the paper's 20 m/s); the loss is on the inner side,
-#   just after the curve entry where the transient overshoot adds to the steady load transfer.
-#   The quasi-static estimate $F_p = m_b a/4$ is close but a little optimistic (curving moment
-#   and overshoot). Each kN of preload buys the printed $dv_\text{crit}/dF_p$, which the
-#   gradient through the rollout gives from one reverse pass at the critical point.
-# * Below about 850 N of preload the *outer* tires lose contact when the vehicle runs slowly
-#   (or stops) on the canted arc: a lower bound on the preload that the paper's "appropriate
-#   preload" leaves unstated.
-# * **Sensitivities.** The dynamic guide load and the contact margin are dominated by the
-#   uncompensated acceleration ($g$, $l_r$ through the curving moment, $K_\alpha$), the guide
-#   spring ($K_g$, $C_g$, assumed) and the guide-arm spacing; the peak yaw rate falls as
-#   $l_x$ grows (elasticity about -1.7 with the running-tire spacing $l_r$ held fixed), i.e.
-#   shortening the guide-arm spacing does *not* reduce the yaw motion in this model, unlike
-#   the paper's Figure 6 statement; the peak lateral acceleration is set mostly by the C.G.
-#   height $h_c$ (the cant's rate of change at the curve entry) and the body mass. The beam
-#   inertia, $l_e$, the stop and the numerical rounding parameters have no influence.
+# Numbers of the full mode (601 samples per run; quick mode's coarser sampling shifts them
+# slightly):
+#
+# * **Contact window.** At the paper's 3000 N preload every guiding tire stays in contact up
+#   to **39.5 m/s**, 1.98 x the paper's 20 m/s (quasi-static estimate 41.0 m/s); the loss is on
+#   the inner side just after the curve entry, where the transient overshoot adds to the steady
+#   load transfer. Critical speeds: 26.5 m/s at 1000 N, 33.6 at 2000 N, 44.0 at 4000 N.
+# * Each kN of preload buys **5.49 (m/s)/kN** at 3000 N: the implicit-function derivative from
+#   one reverse pass (5.485) and the bisection slope between 2750 and 3250 N (5.488) agree to
+#   0.1 %.
+# * Below about **1000 N** of preload (850 N quasi-static, $m_b g\sin\theta/4$; the curving
+#   moment adds the rest) the *outer* tires lose contact when the vehicle runs slowly on the
+#   canted arc: a lower bound on the preload that the paper's "appropriate preload" leaves
+#   unstated.
+# * **What moves the critical speed:** $d\ln v_\text{crit}/d\ln p$ = +0.42 for $F_p$, -0.40
+#   for $m_b$, +0.12 for $g$ (i.e. $v_\text{crit}^2 \approx R(4F_p/m_b + g\sin\theta)$);
+#   every other parameter below 0.04 in magnitude: the guiding tires' stiffness (-0.004), the
+#   guide spring ($K_g$ -0.016) and the damping hardly matter.
+# * **Sensitivities of the 20 m/s run.** The dynamic front guide load (276 N) is dominated by
+#   the uncompensated acceleration ($g$: -3.05, because $v^2\kappa\cos\theta - g\sin\theta$ is
+#   a small difference) and the running tires' curving moment ($l_r$: +1.00, $K_\alpha$:
+#   +0.47); the peak yaw rate by the guide-arm spacing ($l_x$: **-1.70**, i.e. shortening the
+#   arms *raises* the yaw rate, against the paper's Figure 6 advice) and the body's yaw inertia
+#   (+0.55); the peak lateral acceleration by the C.G. height ($h_c$: +0.95, the cant's rate of
+#   change at the curve entry) and the body mass (-0.51); the contact margin by $F_p$ (+1.10)
+#   and $K_{gw}$ (-1.00). The beam inertia, $l_e$, the stop and the numerical rounding
+#   parameters have no influence. Four fields are checked against finite differences (agree to
+#   3-4 digits).
+# * **Tooling findings.** `jnp.min`/`jnp.max` of a rollout can have an exactly zero gradient
+#   under `jit` (use the argmin entry); reverse-mode derivatives with respect to the *speed*
+#   through `jaxtrack.solve` are wrong after a track breakpoint (use finite differences).
