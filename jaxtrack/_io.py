@@ -32,6 +32,8 @@ def trajectory_columns(traj) -> dict[str, np.ndarray]:
         "y_body_m": y[:, 0],
         "yaw_body_rad": y[:, 2],
         "yaw_rate_body_rad_s": y[:, 3],
+        # absolute yaw rate (the frame turns at v kappa): what a gyro on the body reads
+        "yaw_rate_abs_body_rad_s": y[:, 3] + float(traj.speed) * np.asarray(L.curvature),
         "lat_accel_body_m_s2": np.asarray(traj.lat_accel),
     }
     F_s = np.asarray(L.spring_force)

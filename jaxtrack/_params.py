@@ -200,6 +200,11 @@ class VehicleParams(eqx.Module):
                                  f"({FIELDS[by_key[missing[0]]].description}, "
                                  f"{FIELDS[by_key[missing[0]]].unit}); "
                                  "give every key or set base = \"paper\"")
+        for name, value in values.items():  # name the file and the key, not only the field
+            try:
+                _check_value(name, value, FIELDS[name])
+            except ValueError as e:
+                raise ValueError(f"{source}: {toml_key(name)}: {e}") from None
         return cls.paper().replace(**values)
 
     def to_toml(self) -> str:

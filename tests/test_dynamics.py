@@ -292,7 +292,8 @@ def test_mirror_symmetry_left_right():
     for name in cl:
         a, b = cl[name], cr[name]
         signed = name in ("curvature_1_m", "cant_rad", "y_body_m", "yaw_body_rad",
-                          "yaw_rate_body_rad_s", "lat_accel_body_m_s2", "lat_vel_body_m_s",
+                          "yaw_rate_body_rad_s", "yaw_rate_abs_body_rad_s",
+                          "lat_accel_body_m_s2", "lat_vel_body_m_s",
                           "running_tire_force_front_N", "running_tire_force_rear_N",
                           "running_tire_torque_front_N_m", "running_tire_torque_rear_N_m",
                           "slip_angle_front_rad", "slip_angle_rear_rad") or name.startswith(
