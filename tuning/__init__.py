@@ -1,1 +1,19 @@
-"""Gradient-based tuning and identification built on jaxtrack's public API."""
+"""Gradient-based tuning and identification built on jaxtrack's public API.
+
+* :mod:`tuning.objectives`: rollout costs (peaks with soft-max surrogates, RMS values, the LQR
+  cost), weighted sums, robust versions over a set of speeds, constraint penalties.
+* :mod:`tuning.tune`: the optax loop over the gain and the guide springs (:func:`tune`).
+* :mod:`tuning.identify`: the unpublished K_g, C_g from the printed eigenvalues, and the
+  weights Q, R behind the printed gain (:func:`identify_all`, :func:`identified_vehicle`).
+
+jaxtrack never imports this package.
+"""
+
+from .objectives import DEFAULT_SPEEDS as DEFAULT_SPEEDS
+from .objectives import METRICS as METRICS
+from .objectives import TUNING_SETTINGS as TUNING_SETTINGS
+from .objectives import Objective as Objective
+from .objectives import evaluate as evaluate
+from .tune import TuneResult as TuneResult
+from .tune import load_result as load_result
+from .tune import tune as tune

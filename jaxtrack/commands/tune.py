@@ -1,0 +1,141 @@
+"""``jaxtrack tune``: gradient-based tuning of the guidance (the ``tuning`` package).
+
+``jaxtrack tune --objective guide_force_front_inner_peak=1 --vary K --steps 60 --out DIR``
+tunes the feedback gain (and/or the guide springs) over a set of speeds, prints a progress line
+per ``--log-every`` steps to stderr and the start-versus-tuned table, and writes
+``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml`` to ``--out``
+(reload with ``tuning.load_result(DIR)``). ``jaxtrack tune --identify`` instead runs the two
+identifications (K_g, C_g from the printed eigenvalues; Q, R from the printed gain) and writes
+``tuning/identified.json`` (or ``--identified-out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+TRACKS = ("short", "paper")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``tune`` on the CLI's sub-parsers."""
+    p = subparsers.add_parser(
+        "tune", help="tune the gain and/or guide springs by gradient descent (or --identify)",
+        description="Minimise a rollout objective over a set of speeds with optax, through "
+                    "the differentiable simulator: the feedback gain K (from the LQR gain), "
+                    "the guide spring K_g, C_g, F_p (within bounds), or both. With "
+                    "--identify: fit K_g, C_g to the printed eigenvalues and Q, R to the "
+                    "printed gain, and write the identified values.")
+    p.add_argument("--objective", default="guide_force_front_inner_peak=1", metavar="TERMS",
+                   help="weighted metrics 'name=w,name=w' (names of tuning.METRICS, unit "
+                        "suffix optional; default: guide_force_front_inner_peak=1)")
+    p.add_argument("--vary", default="K", metavar="VARS",
+                   help="decision variables, comma separated: K, K_g, C_g, F_p (default: K)")
+    p.add_argument("--steps", type=int, default=50, metavar="N", help="optimiser steps")
+    p.add_argument("--out", type=Path, default=Path("results/tune"), metavar="DIR",
+                   help="output directory (default: results/tune)")
+    p.add_argument("--speeds", default="12,14,16,18,20", metavar="M/S,...",
+                   help="speeds of the robust objective [m/s] (default: 12,14,16,18,20)")
+    p.add_argument("--aggregate", choices=("max", "mean"), default="max",
+                   help="worst speed (default) or mean over the speeds")
+    p.add_argument("--track", default="short", metavar="short|paper|FILE",
+                   help="'short' (10 m straight, 30 m cubic parabola, 40 m of the R = 720 m, "
+                        "90 mm arc; default), 'paper' or a track TOML")
+    p.add_argument("--vehicle", type=Path, metavar="FILE",
+                   help="vehicle parameters TOML (default: the paper's)")
+    p.add_argument("--start", choices=("lqr", "zero", "paper"), default="lqr",
+                   help="starting gain (default: LQR of the printed Q, R at 20 m/s)")
+    p.add_argument("--feedback", choices=("body", "full"), default="body",
+                   help="K on the 4 body states (default) or all 20 states")
+    p.add_argument("--u-limit", type=float, default=math.inf, metavar="N",
+                   help="actuator force limit [N] (penalty; default: none)")
+    p.add_argument("--guide-force-limit", type=float, default=math.inf, metavar="N",
+                   help="guide-spring force limit [N] (penalty; default: none)")
+    p.add_argument("--max-abscissa", type=float, default=-0.5, metavar="1/S",
+                   help="required closed-loop spectral abscissa [1/s] (default: -0.5)")
+    p.add_argument("--optimizer", choices=("adam", "lbfgs"), default="adam",
+                   help="adam with cosine decay (default) or optax L-BFGS")
+    p.add_argument("--lr", type=float, default=0.05, help="Adam step size (default: 0.05)")
+    p.add_argument("--n-save", type=int, default=201, metavar="N",
+                   help="saved samples per rollout (default: 201)")
+    p.add_argument("--rtol", type=float, default=1e-6, metavar="X",
+                   help="relative tolerance of the solver (default: 1e-6)")
+    p.add_argument("--atol", type=float, default=1e-9, metavar="X",
+                   help="absolute tolerance of the solver (default: 1e-9)")
+    p.add_argument("--log-every", type=int, default=5, metavar="N",
+                   help="progress line every N steps (default: 5)")
+    p.add_argument("--identify", action="store_true",
+                   help="run the identifications instead of a tuning run")
+    p.add_argument("--identified-out", type=Path, metavar="FILE",
+                   help="where --identify writes (default: tuning/identified.json)")
+    p.set_defaults(func=run)
+    return p
+
+
+def short_track():
+    """The short curve entry used for tuning runs (80 m: 4 s at 20 m/s)."""
+    import jaxtrack as jt
+
+    return jt.Track.from_segments([jt.Straight(10.0), jt.Transition(30.0, "cubic_parabola"),
+                                   jt.Arc(40.0, 720.0, 0.090)], name="short")
+
+
+def _speeds(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ValueError(f"--speeds {text!r}: give comma-separated speeds in m/s") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``tune`` command; returns the exit status."""
+    import jaxtrack as jt
+    import tuning
+    from tuning import identify
+
+    vehicle = jt.VehicleParams.from_toml(args.vehicle) if args.vehicle else None
+    if args.identify:
+        out = args.identified_out or identify.IDENTIFIED_JSON
+        data = identify.identify_all(out, vehicle=vehicle)
+        print(format_identified(data))
+        print(f"wrote {out}")
+        return 0
+    if args.steps < 0:
+        raise ValueError(f"--steps {args.steps} must be >= 0")
+    if args.track == "short":
+        track = short_track()
+    elif args.track == "paper":
+        track = jt.Track.paper()
+    else:
+        track = jt.Track.from_toml(args.track)
+    objective = tuning.Objective.create(
+        args.objective, track, _speeds(args.speeds), aggregate=args.aggregate,
+        n_save=args.n_save, settings=jt.SolverSettings(rtol=args.rtol, atol=args.atol),
+        u_limit=args.u_limit, guide_force_limit=args.guide_force_limit,
+        max_abscissa=args.max_abscissa)
+    result = tuning.tune(objective, vary=args.vary, vehicle=vehicle, K0=args.start,
+                         feedback=args.feedback, optimizer=args.optimizer,
+                         learning_rate=args.lr, steps=args.steps, log_every=args.log_every,
+                         out=args.out)
+    print(result.table())
+    print(f"wrote history.csv, history.json, result.json, vehicle.toml to {args.out}/")
+    return 0
+
+
+def format_identified(data: dict[str, Any]) -> str:
+    """The identified values and their residuals as text."""
+    s, w = data["guide_spring"], data["weights"]
+    lines = [f"guide spring (full model, {s['speed_m_s']:g} m/s): K_g = "
+             f"{s['K_g_N_per_m']:.1f} N/m, C_g = {s['C_g_N_s_per_m']:.1f} N s/m; eigenvalue "
+             f"mismatch {100 * s['mismatch']:.3f} % (start {100 * s['mismatch_start']:.3f} %)"]
+    for (re, im), (pr, pi) in zip(s["eigenvalues"], s["paper_eigenvalues"], strict=True):
+        lines.append(f"  model {re:.3f} +- {im:.3f}i   paper {pr:.2f} +- {pi:.2f}i")
+    lines.append(f"weights (condensed body model): best column reading {w['best_columns']!r}")
+    for c, f in w["fits"].items():
+        q = ", ".join(f"{x:.4g}" for x in f["Q_diag_at_printed_R"])
+        lines.append(f"  {c:16s} Q = diag({q}) at R = 1e-10: gain mismatch "
+                     f"{100 * f['mismatch']:.3f} % (printed Q: "
+                     f"{100 * f['mismatch_printed_weights']:.2f} %)")
+    return "\n".join(lines)

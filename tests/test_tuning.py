@@ -1,0 +1,417 @@
+"""tuning: rollout objectives, their gradients, tuning runs and the two identifications.
+
+Compile time dominates on 2 cores, so the tests share compiled functions: every default test
+that tunes or evaluates a design uses the same objective shape (the short track below, two
+speeds, 101 saved points, ``TUNING_SETTINGS``), whose weights, limits, speeds and track lengths
+are array leaves; the gradient checks use a second, tighter configuration. Long runs (five
+speeds, the 80 m track, many steps) are ``slow``.
+"""
+
+import contextlib
+import importlib
+import io
+import json
+import math
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+import pytest
+
+import jaxtrack as jt
+import tuning
+from jaxtrack import cli
+from tuning import identify
+from tuning import objectives as ob
+
+tu = importlib.import_module("tuning.tune")  # the module (tuning.tune is the function)
+
+SPEEDS = (12.0, 20.0)
+N_SAVE = 101
+VEH = jt.VehicleParams.paper()
+TRACK_TOML = """
+name = "track"
+cant_base_m = 1.7196590348367657
+smoothing_m = 2.0
+
+[[segment]]
+type = "straight"
+length_m = 5.0
+
+[[segment]]
+type = "transition"
+kind = "cubic_parabola"
+length_m = 20.0
+
+[[segment]]
+type = "arc"
+length_m = 25.0
+radius_m = 720.0
+cant_m = 0.090
+direction = "{direction}"
+"""
+
+
+def short_track(direction="left", lengths=(5.0, 20.0, 25.0)):
+    """A 50 m curve entry: straight, cubic parabola, R = 720 m arc with 90 mm cant."""
+    return jt.Track.from_segments([jt.Straight(lengths[0]),
+                                   jt.Transition(lengths[1], "cubic_parabola"),
+                                   jt.Arc(lengths[2], 720.0, 0.090, direction)])
+
+
+def objective(weights, **kw):
+    kw.setdefault("n_save", N_SAVE)
+    return tuning.Objective.create(weights, kw.pop("track", short_track()),
+                                   kw.pop("speeds", SPEEDS), **kw)
+
+
+@pytest.fixture(scope="module")
+def lqr_gain():
+    return np.asarray(jt.lqr_controller(VEH, 20.0).K)
+
+
+def evaluate_z(obj, z_K=None, K0=None, vehicle=VEH, vary=("K", "K_g")):
+    """value, gradient and per-speed costs of the shared compiled step function."""
+    problem, z = tu.make_problem(obj, vehicle, vary=vary, K0=K0)
+    if z_K is not None:
+        z = dict(z, K=z_K)
+    return tu.value_and_grad(z, problem), problem, z
+
+
+def _rms(x, dt, t1):
+    return math.sqrt(np.trapezoid(x**2, dx=dt) / t1)
+
+
+def _shift(z, dz, s):
+    return jax.tree_util.tree_map(lambda a, b: a + s * b, z, dz)
+
+
+# --- objectives -------------------------------------------------------------------------------
+
+def test_metrics_are_the_trajectory_columns_and_mirror_symmetric(lqr_gain):
+    """The exact metrics equal what jaxtrack.simulate's columns give on the same time grid
+    (an independent code path), with the inner units named by the curve direction."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=5e3)
+    (_, _, sc), _, _ = evaluate_z(obj, K0=lqr_gain)
+    ctrl = jt.Controller(lqr_gain)
+    for i, v in enumerate(SPEEDS):
+        t1 = float(obj.track.length) / v
+        traj = jt.simulate(VEH, obj.track, v, controller=ctrl, settings=ob.TUNING_SETTINGS,
+                           dt_save=t1 / (N_SAVE - 1))
+        c = traj.columns()
+        assert c["t_s"].shape == (N_SAVE,)
+        m = dict(zip(ob.METRICS, np.asarray(sc.rollout.exact[i]), strict=True))
+        dt = c["t_s"][1] - c["t_s"][0]
+        expect = {
+            "y_peak_m": np.abs(c["y_body_m"]).max(),
+            "yaw_rate_peak_rad_s": np.abs(c["yaw_rate_body_rad_s"]).max(),
+            "yaw_rms_rad": _rms(c["yaw_body_rad"], dt, t1),
+            "guide_force_front_inner_peak_N": c["guide_force_front_inner_N"].max(),
+            "guide_force_rear_inner_peak_N": c["guide_force_rear_inner_N"].max(),
+            "guide_force_front_inner_rms_N": _rms(c["guide_force_front_inner_N"] - 3000.0, dt, t1),
+            "lat_accel_peak_m_s2": np.abs(c["lat_accel_body_m_s2"]).max(),
+            "actuator_force_peak_N": max(np.abs(c[f"actuator_force_{u}_N"]).max() for u in (
+                "front_inner", "front_outer", "rear_inner", "rear_outer")),
+            "guide_force_peak_N": max(c[f"guide_force_{u}_N"].max() for u in (
+                "front_inner", "front_outer", "rear_inner", "rear_outer")),
+        }
+        for name, val in expect.items():
+            # the same model, solved once batched over the speeds (under grad) and once alone:
+            # diffrax's batched loop takes another step sequence (1183 against 1130 accepted
+            # steps at 20 m/s), so they agree to the solution's accuracy at rtol 1e-6 (the
+            # lateral acceleration, a difference of guide forces, is the most sensitive: 2e-5)
+            assert m[name] == pytest.approx(val, rel=5e-5), (name, v)
+        # the LQR cost: trapezoid of x'Qx + u'Ru with the printed weights
+        x = np.column_stack([c["y_body_m"], c["lat_vel_body_m_s"], c["yaw_body_rad"],
+                             c["yaw_rate_body_rad_s"]])
+        u = np.column_stack([c[f"actuator_force_{n}_N"] for n in ("front_inner", "front_outer",
+                                                                  "rear_inner", "rear_outer")])
+        power = x**2 @ np.array([1.0, 4.0, 5.0, 1.0]) + 1e-10 * (u**2).sum(axis=1)
+        assert m["lqr_cost"] == pytest.approx(np.trapezoid(power, dx=dt), rel=5e-5)
+        # soft maxima bound the exact peaks from above by at most T log(2n)
+        for name in ob.PEAKS:
+            j = ob.INDEX[name]
+            T = float(obj.temperatures[j])
+            assert m[name] <= float(sc.rollout.smooth[i, j]) <= m[name] + T * math.log(8 * N_SAVE)
+    # the mirror image: a right curve, with the inner units on the right (1 and 3)
+    obj_r = eqx.tree_at(lambda o: (o.track, o.direction), obj,
+                        (short_track("right"), jnp.asarray(-1.0)))
+    mirror = np.diag([1.0, 1.0, 1.0, 1.0])[[1, 0, 3, 2]]  # swap left and right units
+    K_r = mirror @ lqr_gain @ np.diag([-1.0, -1.0, -1.0, -1.0])
+    (_, _, sc_r), _, _ = evaluate_z(obj_r, K0=K_r)
+    # mirror images to the solution accuracy (round-off in the sums differs, and with it the
+    # step sequence)
+    np.testing.assert_allclose(sc_r.rollout.exact, sc.rollout.exact, rtol=5e-5, atol=1e-14)
+    assert ob.main_curve_direction(short_track("right")) == -1
+
+
+def test_weights_and_names_are_checked():
+    assert ob.parse_weights("guide_force_front_inner_peak=2, yaw_rate_rms") == {
+        "guide_force_front_inner_peak_N": 2.0, "yaw_rate_rms_rad_s": 1.0}
+    with pytest.raises(ValueError, match="unknown metric 'yaw_peakk'"):
+        ob.parse_weights("yaw_peakk=1")
+    with pytest.raises(ValueError, match="not a number"):
+        ob.parse_weights("yaw_peak=x")
+    with pytest.raises(ValueError, match="aggregate"):
+        objective("yaw_peak", aggregate="median")
+    with pytest.raises(ValueError, match="u_limit"):
+        objective("yaw_peak", u_limit=-1.0)
+    with pytest.raises(ValueError, match="vary"):
+        tu.make_problem(objective("yaw_peak"), VEH, vary=("K", "k_g"))
+    with pytest.raises(ValueError, match="outside its bounds"):
+        tu.make_problem(objective("yaw_peak"), VEH, vary=("K_g",), bounds={"K_g": (1e3, 1e4)})
+    with pytest.raises(ValueError, match="shape"):
+        tu.initial_gain(VEH, np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="not a tuning result"):
+        tuning.load_result("/nonexistent/tune")
+
+
+# --- gradients --------------------------------------------------------------------------------
+
+# Tight tolerance for the finite-difference check: the adjoint differentiates the discrete
+# solution with the accepted step sizes held fixed (diffrax stops gradients through the step
+# size controller), so reverse mode and central differences differ by an O(rtol) term
+# (measured on this objective: 4e-4 at rtol 1e-6, 1e-5 at 1e-8, 4e-7 at 1e-10).
+TIGHT = jt.SolverSettings(rtol=1e-10, atol=1e-13, max_steps=8_000)  # runs need < 3,000
+GRAD_TRACK = (3.0, 12.0, 15.0)  # 30 m: 1.5 s at 20 m/s
+
+
+@pytest.fixture(scope="module")
+def grad_problem(lqr_gain):
+    obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1,lqr_cost=1,"
+                    "actuator_force_peak=0.3", track=short_track(lengths=GRAD_TRACK),
+                    speeds=(16.0, 20.0), settings=TIGHT, u_limit=900.0, aggregate="mean")
+    problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
+    _, _, sc = tu.value_and_grad(z, problem)
+    obj = obj.normalized_from(sc.rollout, float(VEH.F_p))
+    problem = eqx.tree_at(lambda p: p.objective, problem, obj)
+    return problem, z
+
+
+def test_gradients_match_central_differences_and_forward_mode(grad_problem):
+    """Reverse mode (vmapped over speeds, mean over them, every kind of term and an active
+    penalty) against central differences and forward mode, along a random gain direction and
+    along K_g."""
+    problem, z = grad_problem
+    value, grad, sc = tu.value_and_grad(z, problem)
+    assert bool(np.all(sc.rollout.ok))
+    assert float(sc.penalty_actuator.max()) > 0  # the actuator penalty is active
+    dK = np.random.default_rng(0).normal(size=(4, 4))
+    dirs = {"K": dict(K=jnp.asarray(dK / np.linalg.norm(dK)), phys=jnp.zeros(3)),
+            "K_g": dict(K=jnp.zeros((4, 4)), phys=jnp.array([1.0, 0.0, 0.0]))}
+    h = 1e-4
+    fwd = jax.jit(lambda z, dz: jax.jvp(
+        lambda x: tu.objective_value(x, problem, diffrax.ForwardMode()), (z,), (dz,)))
+    for name, dz in dirs.items():
+        rev = float(sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
+                                                        jax.tree_util.tree_leaves(dz),
+                                                        strict=True)))
+        fd = float(tu.value_and_grad(_shift(z, dz, h), problem)[0]
+                   - tu.value_and_grad(_shift(z, dz, -h), problem)[0]) / (2 * h)
+        assert abs(rev) > 1e-3
+        assert fd == pytest.approx(rev, rel=1e-5), name
+        primal, tangent = fwd(z, dz)
+        # forward mode runs the same solve (rebuilt with diffrax.ForwardMode)
+        assert float(primal) == pytest.approx(float(value), rel=1e-9)
+        assert float(tangent) == pytest.approx(rev, rel=1e-6), name
+    # the chain rule through K_g's sigmoid bounds: d/dK_g = d/dz / (dK_g/dz)
+    lo, hi = tu.DEFAULT_BOUNDS["K_g"]
+    s = (float(VEH.K_g) - lo) / (hi - lo)
+    dJ_dKg = float(grad["phys"][0]) / ((hi - lo) * s * (1 - s))
+    assert math.isfinite(dJ_dKg) and dJ_dKg != 0
+
+
+def test_a_failed_solve_is_a_penalty_with_a_finite_gradient(grad_problem):
+    """A speed whose solve fails (here: 1 m/s needs more than the 8,000 allowed steps) costs
+    FAIL_COST and contributes no gradient; the other speed's gradient comes through intact."""
+    problem, z = grad_problem
+    at = lambda speeds: eqx.tree_at(lambda p: p.objective.speeds, problem, jnp.asarray(speeds))
+    v_fail, g_fail, sc_fail = tu.value_and_grad(z, at((1.0, 20.0)))
+    v_ok, g_ok, sc_ok = tu.value_and_grad(z, at((20.0, 20.0)))
+    assert np.asarray(sc_fail.rollout.ok).tolist() == [False, True]
+    assert float(sc_fail.cost[0]) == ob.FAIL_COST
+    assert float(v_fail) == pytest.approx(0.5 * (ob.FAIL_COST + float(sc_ok.cost[1])), rel=1e-12)
+    for a, b in zip(jax.tree_util.tree_leaves(g_fail), jax.tree_util.tree_leaves(g_ok),
+                    strict=True):
+        assert np.all(np.isfinite(a))
+        np.testing.assert_allclose(a, 0.5 * np.asarray(b), rtol=1e-10, atol=1e-300)
+
+
+def test_aggregation_weights_are_its_gradient():
+    """The per-speed gradients are combined with aggregate_costs' weights: check that they are
+    the derivative of its value (soft max over speeds, and the mean)."""
+    costs = jnp.array([1.0, 1.02, 0.97, 1.01])
+    for agg in ("max", "mean"):
+        obj = objective("yaw_peak", aggregate=agg)
+        value, w = ob.aggregate_costs(obj, costs)
+        np.testing.assert_allclose(w, jax.grad(lambda c, o=obj: ob.aggregate_costs(o, c)[0])(costs),
+                                   rtol=1e-12)
+        assert float(jnp.sum(w)) == pytest.approx(1.0)
+        if agg == "max":
+            assert 1.02 <= float(value) <= 1.02 + 0.01 * math.log(4)
+    assert float(ob.smooth_max(jnp.array([0.0, 1.0]), 1e-3)) == pytest.approx(1.0, abs=1e-12)
+
+
+# --- tuning -----------------------------------------------------------------------------------
+
+def test_tuning_from_lqr_lowers_the_peak_front_inner_guide_force(tmp_path):
+    """Adam from the LQR gain lowers the worst-speed peak front-inner guide force at a bounded
+    actuator force, stays stable, and its history reloads."""
+    u_limit = 1500.0
+    obj = objective("guide_force_front_inner_peak=1", u_limit=u_limit)
+    log = io.StringIO()
+    res = tuning.tune(obj, vary="K", steps=6, learning_rate=0.1, log_every=3, log=log,
+                      out=tmp_path)
+    gf = "guide_force_front_inner_peak_N"
+    before, after = res.initial["worst_over_speeds"], res.final["worst_over_speeds"]
+    assert after[gf] < before[gf] - 40.0  # N (measured: 3474 -> 3404 N in 6 steps)
+    assert res.final["objective_exact"] < 0.9 * res.initial["objective_exact"]
+    assert after["actuator_force_peak_N"] <= u_limit
+    assert res.final["stable"] and res.final["max_abscissa_1_s"] < -0.5
+    # the stability check is redone eagerly on the result (NumPy eigvals of A - B K)
+    ss = jt.linearize(VEH, 12.0)
+    lam = np.linalg.eigvals(np.asarray(ss.A) - np.asarray(ss.B) @ np.asarray(
+        ss.full_gain(res.controller.K)))
+    assert lam.real.max() == pytest.approx(res.final["per_speed"][0]["abscissa_1_s"], abs=1e-9)
+    assert log.getvalue().count("tune step") == 3
+    # saved and reloaded
+    for f in ("history.csv", "history.json", "result.json", "vehicle.toml"):
+        assert (tmp_path / f).is_file()
+    back = tuning.load_result(tmp_path)
+    np.testing.assert_array_equal(back.controller.K, res.controller.K)
+    assert len(back.history) == 7
+    assert back.final["objective_exact"] == res.final["objective_exact"]
+    assert back.final["worst_over_speeds"] == res.final["worst_over_speeds"]
+    csv = jt.read_csv(tmp_path / "history.csv")
+    assert {"objective", "objective_exact", "grad_norm", "K_0_0", "K_3_3"} <= set(csv)
+
+
+def test_tuning_K_g_alone_reproduces_figure4_and_finds_an_interior_optimum():
+    """Passive vehicle, K_g alone (sigmoid between 50 kN/m and 1 MN/m), objective = mean over
+    12 and 20 m/s of yaw-rate RMS plus the dynamic part of the peak front-inner guide force
+    (each normalised at the paper default K_g = 240 kN/m). Stiffer springs give less yaw and
+    more guide force (Figure 4's direction); the optimum is interior: both neighbours (+-10 %)
+    cost more."""
+    obj = objective("yaw_rate_rms=1,guide_force_front_inner_peak=1", aggregate="mean")
+    # any optax optimiser: Adam with less momentum settles a 1-D problem in few steps
+    adam = optax.adam(optax.cosine_decay_schedule(0.3, 10, alpha=0.1), b1=0.5)
+    res = tuning.tune(obj, vary="K_g", K0="zero", steps=10, optimizer=adam, log_every=0)
+    K_g = float(res.design.K_g)
+    assert 300e3 < K_g < 600e3  # moved from 240 kN/m (measured: ~405 kN/m)
+    assert float(res.design.C_g) == float(VEH.C_g)  # not varied: exactly unchanged
+    problem, _ = tu.make_problem(res.objective, VEH, vary=("K_g",))
+    at = lambda k: tu.value_and_grad(problem.param.encode(
+        tu.Design(jnp.zeros((4, 4)), k, VEH.C_g, VEH.F_p)), problem)
+    J = {f: at(f * K_g) for f in (0.9, 1.0, 1.1)}
+    assert float(J[0.9][0]) > float(J[1.0][0]) < float(J[1.1][0])
+    assert abs(float(J[1.0][1]["phys"][0])) < 0.3 * abs(float(J[0.9][1]["phys"][0]))
+    # trade-off at 20 m/s (the paper's speed): stiffer -> less yaw rate, more guide force
+    m = lambda f, name: float(J[f][2].rollout.exact[1, ob.INDEX[name]])
+    for name in ("yaw_rate_peak_rad_s", "yaw_rate_rms_rad_s", "yaw_peak_rad"):
+        assert m(1.1, name) < m(1.0, name) < m(0.9, name)
+    assert m(1.1, "guide_force_front_inner_peak_N") > m(0.9, "guide_force_front_inner_peak_N")
+
+
+def test_cli_tune_writes_a_reloadable_result(tmp_path):
+    (tmp_path / "track.toml").write_text(TRACK_TOML.format(direction="left"))
+    out = tmp_path / "run"
+    buf, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(err):
+        status = cli.main(["tune", "--objective", "guide_force_front_inner_peak=1,yaw_peak=0.5",
+                           "--vary", "K,K_g", "--steps", "1", "--out", str(out), "--track",
+                           str(tmp_path / "track.toml"), "--speeds", "12,20", "--n-save",
+                           str(N_SAVE), "--u-limit", "2000", "--log-every", "1"])
+    assert status == 0, err.getvalue()
+    assert "guide_force_front_inner_peak_N" in buf.getvalue()
+    assert err.getvalue().count("tune step") == 2
+    res = tuning.load_result(out)
+    assert res.config["vary"] == ["K", "K_g"] and len(res.history) == 2
+    assert {"K_g", "K_0_0"} <= set(res.history[0])
+    with contextlib.redirect_stderr(io.StringIO()) as e:
+        assert cli.main(["tune", "--vary", "stiffness", "--out", str(out)]) == 2
+    assert "vary" in e.getvalue()
+
+
+# --- identification ---------------------------------------------------------------------------
+
+def test_identification_lowers_the_mismatch(tmp_path):
+    """K_g, C_g from the printed eigenvalues and Q, R from the printed gain, by the CLI; the fits
+    lower their mismatch, agree with the prior SciPy least-squares fit and the direct linear
+    inverse LQR, and the committed tuning/identified.json is up to date."""
+    out = tmp_path / "identified.json"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert cli.main(["tune", "--identify", "--identified-out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    s = data["guide_spring"]
+    assert s["mismatch"] < s["mismatch_start"]
+    assert s["mismatch"] == pytest.approx(0.0360, abs=5e-4)  # what two parameters can reach
+    assert s["K_g_N_per_m"] == pytest.approx(240.9e3, rel=1e-3)  # prior fit: 240.9 kN/m
+    assert s["C_g_N_s_per_m"] == pytest.approx(14.15e3, rel=1e-3)  # prior fit: 14.15 kN s/m
+    # from a distant start the same optimum (a well-posed fit)
+    far = identify.identify_guide_spring(start=(120e3, 5e3))
+    assert far["K_g_N_per_m"] == pytest.approx(s["K_g_N_per_m"], rel=1e-5)
+    assert far["mismatch_start"] > 5 * far["mismatch"]
+    # the eigenvalue gradient against central differences
+    loss = lambda th: identify.eigenvalue_mismatch(VEH.replace(K_g=jnp.exp(th[0]),
+                                                               C_g=jnp.exp(th[1])))
+    th = jnp.log(jnp.array([200e3, 10e3]))
+    g = np.asarray(jax.grad(loss)(th))
+    for i in range(2):
+        e = 1e-5 * np.eye(2)[i]
+        assert (float(loss(th + e)) - float(loss(th - e))) / 2e-5 == pytest.approx(g[i],
+                                                                                  rel=1e-6)
+    # weights: the positions-first reading fits, the stated one cannot
+    w = data["weights"]
+    assert w["best_columns"] == "positions_first"
+    pf, st = w["fits"]["positions_first"], w["fits"]["stated"]
+    assert pf["mismatch"] < 0.015 < 0.9 < pf["mismatch_printed_weights"]
+    assert st["mismatch"] > 0.5
+    assert abs(pf["gradient_along_common_scale"]) < 1e-8  # R's scale is not identifiable
+    np.testing.assert_allclose(pf["Q_over_R"], pf["direct_inverse"]["Q_over_R"], rtol=2e-3)
+    # closed loop of the fitted weights on the paper's own body model against the printed
+    # closed-loop eigenvalues (-674.81, -131.66, -0.47, -6.42)
+    lam = sorted(x[0] for x in w["fits_truncated_body_model"]["positions_first"]
+                 ["closed_loop_eigenvalues"])
+    np.testing.assert_allclose(lam, sorted(identify.PAPER_ACTIVE_EIGENVALUES), rtol=0.13)
+    # fed back: the committed file is this result, and identified_vehicle() reads it
+    committed = json.loads(identify.IDENTIFIED_JSON.read_text())
+    assert committed["vehicle"]["K_g_N_per_m"] == pytest.approx(s["K_g_N_per_m"], rel=1e-8)
+    assert committed["weights"]["Q_over_R"] == pytest.approx(w["Q_over_R"], rel=1e-6)
+    veh = identify.identified_vehicle(out)
+    assert float(veh.K_g) == s["K_g_N_per_m"] and float(veh.C_g) == s["C_g_N_s_per_m"]
+    Q, R, cols = identify.identified_weights(out)
+    assert cols == "positions_first" and R == 1e-10 and Q.shape == (4,)
+
+
+# --- slow demonstrations ----------------------------------------------------------------------
+
+@pytest.mark.slow
+def test_tuning_demo_five_speeds_bounded_actuator():
+    """The demonstration of the final report: 12-20 m/s (5 speeds), the 80 m curve entry,
+    actuator force <= 1500 N, 40 Adam steps from the LQR gain."""
+    from jaxtrack.commands.tune import short_track as cli_track
+
+    obj = tuning.Objective.create("guide_force_front_inner_peak=1", cli_track(),
+                                  (12.0, 14.0, 16.0, 18.0, 20.0), u_limit=1500.0)
+    res = tuning.tune(obj, vary="K", steps=40, learning_rate=0.1, log_every=10)
+    gf = "guide_force_front_inner_peak_N"
+    assert res.final["worst_over_speeds"][gf] < res.initial["worst_over_speeds"][gf] - 50.0
+    assert res.final["worst_over_speeds"]["actuator_force_peak_N"] <= 1500.0
+    assert res.final["stable"]
+
+
+@pytest.mark.slow
+def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
+    """At the tuning tolerance (rtol 1e-6) forward and reverse mode still agree to 1e-6."""
+    obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1", u_limit=900.0)
+    problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
+    _, grad, _ = tu.value_and_grad(z, problem)
+    dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=jnp.array([1.0, 0.0, 0.0]))
+    _, tangent = jax.jvp(lambda x: tu.objective_value(x, problem, diffrax.ForwardMode()),
+                         (z,), (dz,))
+    rev = sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
+                                             jax.tree_util.tree_leaves(dz), strict=True))
+    assert float(tangent) == pytest.approx(float(rev), rel=1e-6)

@@ -1,0 +1,578 @@
+"""Scalar costs of a rollout: peaks, RMS values, the LQR cost, weighted sums, robust versions.
+
+A rollout is one :func:`jaxtrack.solve` of the vehicle along a track at one speed, from rest at
+``s = 0`` to the end of the track (``t1 = L / v``, a traced value, with the same number of saved
+points at every speed). Every metric of :data:`METRICS` is computed from the saved samples in
+two versions:
+
+* **exact** (reports): the plain maximum over the samples, the RMS, the trapezoidal integral;
+* **smooth** (gradients): the peaks are replaced by a log-sum-exp soft maximum
+
+  .. math:: \\operatorname{smax}_T(v) = T \\log \\sum_i e^{v_i / T}
+            \\in [\\max v,\\ \\max v + T \\log n],
+
+  with a temperature ``T`` in the metric's own unit (:attr:`Objective.temperatures`); a peak of
+  a magnitude uses ``smax_T([v, -v])``, which is smooth where ``|v|`` is not. The default
+  temperature is 2 % of the metric's dynamic range at the reference point
+  (:meth:`Objective.normalized`): of the value itself, or for a guide-spring force of its
+  deviation from the preload (log-sum-exp is shift invariant, so the 3 kN preload does not
+  blur the soft maximum). RMS values and the LQR cost are smooth already.
+
+An :class:`Objective` is a weighted sum ``sum_k w_k m_k / s_k`` of smooth metrics ``m_k``
+normalised by scales ``s_k``, plus penalties (actuator force limit, guide force limit,
+closed-loop spectral abscissa), evaluated at every speed of a set in one vmapped call and
+aggregated by the mean or the (soft) maximum over speeds. Weights, scales, temperatures, limits
+and speeds are array leaves, so one compiled function serves every objective of the same shape.
+
+A rollout whose solve fails (``sol.result`` not successful, or a non-finite state) is data, not
+an exception: its states are replaced by zeros before anything is computed from them, its cost
+by :data:`FAIL_COST`, and the caller (:mod:`tuning.tune`) zeroes its gradient.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxtrack as jt
+
+#: The metrics of one rollout, with their SI unit in the name. "front inner" / "rear inner"
+#: are the units on the inside of the track's main curve (units 0 / 2 of a left curve, 1 / 3
+#: of a right one). Guide-spring RMS values are of the deviation from the preload F_p.
+METRICS: tuple[str, ...] = (
+    "y_peak_m",  # max |y_b|, body lateral displacement
+    "y_rms_m",
+    "yaw_peak_rad",  # max |phi_b|
+    "yaw_rms_rad",
+    "yaw_rate_peak_rad_s",  # max |dphi_b/dt|
+    "yaw_rate_rms_rad_s",
+    "guide_force_front_inner_peak_N",  # max F_s of the front inner guide spring (with preload)
+    "guide_force_front_inner_rms_N",  # RMS of F_s - F_p of the front inner spring
+    "guide_force_rear_inner_peak_N",
+    "guide_force_peak_N",  # max F_s over the four guide springs
+    "lat_accel_peak_m_s2",  # max |a_y| felt at the body C.G.
+    "lat_accel_rms_m_s2",
+    "actuator_force_peak_N",  # max |u| over the four actuators
+    "actuator_force_rms_N",  # RMS over time and the four actuators
+    "lqr_cost",  # int_0^t1 (x_b' Q x_b + u' R u) dt, x_b = [y_b, dy_b, phi_b, dphi_b]
+)
+INDEX = {name: i for i, name in enumerate(METRICS)}
+#: Metrics that are peaks (soft maximum for the gradient, exact maximum in reports).
+PEAKS = tuple(m for m in METRICS if "_peak_" in m)
+#: Guide-force peaks: their temperature is taken from the deviation from the preload.
+FORCE_PEAKS = tuple(m for m in PEAKS if m.startswith("guide_force"))
+#: Cost of a speed whose solve failed, in normalised cost units (an initial objective is ~1).
+FAIL_COST = 1e3
+#: The printed weights of eq. (10) (section 4): Q = diag(1, 4, 5, 1) on [y, dy, phi, dphi]
+#: [1/m^2, s^2/m^2, 1/rad^2, s^2/rad^2] and R = 1e-10 I [1/N^2].
+PAPER_Q_DIAG = (1.0, 4.0, 5.0, 1.0)
+PAPER_R = 1e-10
+#: Default speed set of the robust objectives [m/s] (the paper's Figure 5 range).
+DEFAULT_SPEEDS = (12.0, 14.0, 16.0, 18.0, 20.0)
+#: Default integration settings of tuning runs: the step is held by the 3 ms stability cap
+#: for most of a run at rtol 1e-6; peaks agree with the default rtol 1e-8 to ~1e-8 relative
+#: (measured on the short test track: 3585.02779 N against 3585.02781 N).
+TUNING_SETTINGS = jt.SolverSettings(rtol=1e-6, atol=1e-9)
+_SOLVERS = {"kvaerno5": diffrax.Kvaerno5, "kvaerno3": diffrax.Kvaerno3,
+            "tsit5": diffrax.Tsit5, "dopri8": diffrax.Dopri8}
+
+
+def _short(metric: str) -> str:
+    """A metric's name without its unit suffix: ``y_peak_m`` -> ``y_peak``."""
+    for tag in ("_peak", "_rms"):
+        if tag in metric:
+            return metric[: metric.index(tag) + len(tag)]
+    return metric
+
+
+def metric_name(name: str) -> str:
+    """The full name of a metric, accepting the name without its unit suffix."""
+    if name in INDEX:
+        return name
+    hits = [m for m in METRICS if _short(m) == name]
+    if len(hits) == 1:
+        return hits[0]
+    raise ValueError(f"unknown metric {name!r}; known: {', '.join(METRICS)} (the unit suffix "
+                     "may be left out)")
+
+
+def parse_weights(spec: str | dict[str, float]) -> dict[str, float]:
+    """Weights from ``{"metric": w}`` or the CLI form ``"metric=w,metric=w"`` (w default 1)."""
+    if isinstance(spec, dict):
+        items = list(spec.items())
+    else:
+        items = []
+        for part in str(spec).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            name, _, w = part.partition("=")
+            try:
+                items.append((name.strip(), float(w) if w else 1.0))
+            except ValueError:
+                raise ValueError(f"objective term {part!r}: weight {w!r} is not a number"
+                                 ) from None
+    out: dict[str, float] = {}
+    for name, w in items:
+        w = float(w)
+        if not math.isfinite(w):
+            raise ValueError(f"objective weight of {name!r} = {w} must be finite")
+        out[metric_name(name)] = w
+    if not out:
+        raise ValueError("the objective has no terms; give e.g. 'guide_force_front_inner_peak=1'")
+    return out
+
+
+def smooth_max(v, temperature, axis=None):
+    """Log-sum-exp soft maximum ``T log sum exp(v/T)`` (>= max, by at most ``T log n``)."""
+    m = jax.lax.stop_gradient(jnp.max(v, axis=axis, keepdims=True))  # shift: exact, stable
+    s = temperature * jnp.log(jnp.sum(jnp.exp((v - m) / temperature), axis=axis, keepdims=True))
+    return jnp.squeeze(m + s, axis=axis) if axis is not None else jnp.squeeze(m + s)
+
+
+def smooth_abs_max(v, temperature):
+    """Soft maximum of ``|v|`` over all entries: ``smax_T([v, -v])``."""
+    v = jnp.ravel(v)
+    return smooth_max(jnp.concatenate([v, -v]), temperature)
+
+
+def _safe_sqrt(x):
+    # sqrt'(0) is infinite: a zero-weighted RMS of an identically zero signal (the actuator
+    # force of a passive run) would turn its zero cotangent into NaN.
+    return jnp.sqrt(x + 1e-200)
+
+
+def _trapezoid(v, dt):
+    """Trapezoidal integral over the first axis of equally spaced samples."""
+    return dt * (jnp.sum(v, axis=0) - 0.5 * (v[0] + v[-1]))
+
+
+def main_curve_direction(track) -> int:
+    """+1 if the largest curvature of ``track`` turns left, -1 if right (+1 if straight)."""
+    s = np.linspace(0.0, float(track.length), 2001)
+    k = np.asarray(jax.vmap(track.curvature)(jnp.asarray(s)))
+    return -1 if k[int(np.argmax(np.abs(k)))] < 0 else 1
+
+
+def solve_rollout(model, t1, n_save: int, settings, adjoint=None):
+    """:func:`jaxtrack.solve`, or the same solve with another diffrax ``adjoint``.
+
+    ``jaxtrack.solve`` uses diffrax's default ``RecursiveCheckpointAdjoint`` (reverse mode
+    only). For forward mode (``jax.jvp``) pass ``adjoint=diffrax.ForwardMode()``: the solve is
+    then rebuilt here from the public pieces (vector field, solver name, step cap, the track's
+    jump stations), step for step the same as ``jaxtrack.solve`` (tests/test_tuning.py checks
+    the two agree exactly). TODO(jaxtrack): an ``adjoint`` option of ``SolverSettings``.
+    """
+    if adjoint is None:
+        return jt.solve(model, t1, n_save, settings)
+    ts = jnp.linspace(0.0, 1.0, n_save) * t1
+    b = model.track.segment_boundaries()
+    h = model.track.smoothing / 2
+    jump_ts = (jnp.sort(jnp.concatenate([b - h, b + h])) - model.s0) / model.speed
+    pid = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol, dtmax=settings.max_step)
+    return diffrax.diffeqsolve(
+        diffrax.ODETerm(jt.vector_field), _SOLVERS[settings.solver](), t0=0.0, t1=t1, dt0=1e-3,
+        y0=jnp.zeros(model.n_states), args=model, saveat=diffrax.SaveAt(ts=ts),
+        stepsize_controller=diffrax.ClipStepSizeController(pid, jump_ts=jump_ts),
+        max_steps=settings.max_steps, throw=False, adjoint=adjoint)
+
+
+class Rollout(NamedTuple):
+    """The metrics of one rollout (one speed), in the order of :data:`METRICS`.
+
+    Attributes:
+        exact: exact values (the reports' numbers), shape (n_metrics,).
+        smooth: the same with soft maxima for the peaks (what gradients see).
+        ok: whether the solve succeeded with finite states.
+        num_steps: accepted solver steps.
+    """
+
+    exact: Any
+    smooth: Any
+    ok: Any
+    num_steps: Any
+
+
+def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
+                    temperatures, Q_diag, R, direction: int = 1, adjoint=None) -> Rollout:
+    """Run one rollout from rest over the whole track at ``speed`` and compute its metrics.
+
+    Pure and jit/vmap/grad friendly. ``controller`` is a :class:`jaxtrack.Controller` (use a
+    zero gain for a passive run, so passive and active rollouts share one compiled function).
+    ``temperatures`` (n_metrics,) are the soft-maximum temperatures in each metric's unit;
+    ``Q_diag`` (4,) and ``R`` (scalar, ``R I``) weigh the LQR cost; ``direction`` (+1 left,
+    -1 right; may be traced) names the inner units: 0 and 2 (the left ones) in a left curve.
+    """
+    t1 = track.length / speed
+    model = jt.Model(vehicle, track, speed, jnp.zeros(()), controller)
+    sol = solve_rollout(model, t1, n_save, settings, adjoint)
+    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(sol.ys))
+    ys = jnp.where(ok, sol.ys, 0.0)  # a failed solve leaves inf/NaN: never let them through
+    ts = jnp.linspace(0.0, 1.0, n_save) * t1
+    dt = t1 / (n_save - 1)
+    loads, a_y = jax.vmap(jt.outputs, in_axes=(0, 0, None))(ts, ys, model)
+
+    T = {name: temperatures[i] for i, name in enumerate(METRICS)}
+    y, yaw, yaw_rate = ys[:, 0], ys[:, 2], ys[:, 3]
+    F_s, u = loads.spring_force, loads.actuator_force
+    left = jnp.asarray(direction) >= 0
+    F_fi = jnp.where(left, F_s[:, 0], F_s[:, 1])  # front inner
+    F_ri = jnp.where(left, F_s[:, 2], F_s[:, 3])  # rear inner
+    rms = lambda v: _safe_sqrt(_trapezoid(jnp.mean(v**2, axis=tuple(range(1, v.ndim))), dt) / t1)
+    x_b = ys[:, :4]
+    power = x_b**2 @ jnp.asarray(Q_diag) + R * jnp.sum(u**2, axis=1)
+
+    exact, smooth = {}, {}
+
+    def peak_abs(name, v):
+        exact[name] = jnp.max(jnp.abs(v))
+        smooth[name] = smooth_abs_max(v, T[name])
+
+    def peak(name, v):  # signed peak (compressive force)
+        exact[name] = jnp.max(v)
+        smooth[name] = smooth_max(jnp.ravel(v), T[name])
+
+    def value(name, v):
+        exact[name] = smooth[name] = v
+
+    peak_abs("y_peak_m", y)
+    value("y_rms_m", rms(y))
+    peak_abs("yaw_peak_rad", yaw)
+    value("yaw_rms_rad", rms(yaw))
+    peak_abs("yaw_rate_peak_rad_s", yaw_rate)
+    value("yaw_rate_rms_rad_s", rms(yaw_rate))
+    peak("guide_force_front_inner_peak_N", F_fi)
+    value("guide_force_front_inner_rms_N", rms(F_fi - vehicle.F_p))
+    peak("guide_force_rear_inner_peak_N", F_ri)
+    peak("guide_force_peak_N", F_s)
+    peak_abs("lat_accel_peak_m_s2", a_y)
+    value("lat_accel_rms_m_s2", rms(a_y))
+    peak_abs("actuator_force_peak_N", u)
+    value("actuator_force_rms_N", rms(u))
+    value("lqr_cost", _trapezoid(power, dt))
+    stack = lambda d: jnp.stack([d[m] for m in METRICS])
+    return Rollout(stack(exact), stack(smooth), ok, sol.stats["num_accepted_steps"])
+
+
+def closed_loop_abscissa(vehicle, controller, speed):
+    """Spectral abscissa [1/s] of the linearised closed loop at ``speed``.
+
+    Largest real part of the eigenvalues of ``A - B K`` of the full 20-state linearisation
+    (:func:`jaxtrack.linearize`; with the actuator lag, of the 24-state model with
+    ``tau du/dt = -K x - u``), by ``jnp.linalg.eigvals`` (CPU). Differentiable where the
+    rightmost eigenvalue is simple (a complex pair shares one real part).
+    """
+    return jnp.max(jnp.linalg.eigvals(closed_loop_matrix(vehicle, controller, speed)).real)
+
+
+def closed_loop_matrix(vehicle, controller, speed):
+    """``A - B K`` of the full linearisation at ``speed`` (24 states with the actuator lag)."""
+    ss = jt.linearize(vehicle, speed)
+    K = ss.full_gain(controller.K)
+    if controller.lag:
+        tau = controller.tau
+        return jnp.block([[ss.A, ss.B], [-K / tau, -jnp.eye(4) / tau]])
+    return ss.A - ss.B @ K
+
+
+class Objective(eqx.Module):
+    """A rollout cost over a set of speeds, with constraint penalties.
+
+    Build it with :meth:`create`; :meth:`normalized` sets scales and temperatures from a
+    reference design. At each speed ``v`` the cost is
+
+    .. math:: c(v) = \\sum_k w_k \\frac{m_k(v) - o_k}{s_k}
+              + \\rho\\,[\\max(0, \\hat u(v)/u_{lim} - 1)^2
+              + \\max(0, \\hat F(v)/F_{lim} - 1)^2
+              + \\max(0, \\alpha(v) - \\alpha_{max})^2 \\cdot 1\\,\\mathrm{s}^2]
+
+    with smooth metrics ``m_k``, soft peak actuator force ``u^`` and guide force ``F^`` (all
+    four units), and the closed-loop spectral abscissa ``alpha`` (:func:`closed_loop_abscissa`).
+    The speeds' costs are aggregated by their mean (``aggregate="mean"``) or their soft
+    maximum with temperature ``speed_temperature`` (``"max"``; reports give the exact max).
+
+    Attributes:
+        track: the :class:`jaxtrack.Track` every rollout runs over.
+        speeds: speeds [m/s], shape (n_speeds,).
+        weights: ``w_k``, shape (n_metrics,) in the order of :data:`METRICS`.
+        scales: ``s_k`` in each metric's unit (default 1).
+        offsets: ``o_k`` in each metric's unit (default 0; the preload for guide-force peaks
+            after :meth:`normalized`).
+        temperatures: soft-maximum temperatures in each metric's unit.
+        Q_diag: LQR-cost state weights on ``[y_b, dy_b, phi_b, dphi_b]`` (printed Q).
+        R: LQR-cost input weight [1/N^2] (``R I``, printed 1e-10).
+        u_limit: actuator force limit [N] of the penalty (inf: none).
+        guide_force_limit: guide-spring force limit [N] of the penalty (inf: none).
+        max_abscissa: largest allowed closed-loop spectral abscissa [1/s].
+        penalty_weight: ``rho``.
+        speed_temperature: soft maximum over speeds, in normalised cost units.
+        aggregate: ``"mean"`` or ``"max"`` (static).
+        n_save: saved samples per rollout (static).
+        settings: :class:`jaxtrack.SolverSettings` (static).
+        direction: +1.0 if the track's main curve turns left, -1.0 right (names the inner
+            units; set from the track by :meth:`create`).
+    """
+
+    track: Any
+    speeds: Any
+    weights: Any
+    scales: Any
+    offsets: Any
+    temperatures: Any
+    Q_diag: Any
+    R: Any
+    u_limit: Any
+    guide_force_limit: Any
+    max_abscissa: Any
+    penalty_weight: Any
+    speed_temperature: Any
+    direction: Any
+    aggregate: str = eqx.field(static=True, default="max")
+    n_save: int = eqx.field(static=True, default=201)
+    settings: Any = eqx.field(static=True, default=TUNING_SETTINGS)
+
+    @classmethod
+    def create(cls, weights, track=None, speeds=DEFAULT_SPEEDS, *, aggregate: str = "max",
+               n_save: int = 201, settings=None, u_limit: float = math.inf,
+               guide_force_limit: float = math.inf, max_abscissa: float = -0.5,
+               penalty_weight: float = 100.0, speed_temperature: float = 0.01,
+               Q_diag=PAPER_Q_DIAG, R: float = PAPER_R, temperatures=None,
+               scales=None) -> Objective:
+        """Build an objective.
+
+        Args:
+            weights: ``{"metric": w}`` or ``"metric=w,..."`` (names of :data:`METRICS`, the
+                unit suffix optional).
+            track: :class:`jaxtrack.Track` (default: the paper's).
+            speeds: speeds [m/s] (one or more; 12-20 m/s is the paper's range).
+            aggregate: ``"max"`` (worst speed) or ``"mean"``.
+            n_save: saved samples per rollout (peaks are taken over them).
+            settings: :class:`jaxtrack.SolverSettings` (default :data:`TUNING_SETTINGS`).
+            u_limit: actuator force limit [N] (penalty; inf: none).
+            guide_force_limit: guide-spring force limit [N] (penalty; inf: none).
+            max_abscissa: required closed-loop spectral abscissa [1/s] (default -0.5: every
+                mode decays at least as e^{-t/2s}).
+            penalty_weight: weight of the squared constraint violations.
+            speed_temperature: soft maximum over speeds (normalised units).
+            Q_diag, R: weights of the ``lqr_cost`` metric (default: the printed ones).
+            temperatures: ``{"metric": T}`` in the metric's unit (default: nominal values;
+                :meth:`normalized` resets them from a reference).
+            scales: ``{"metric": s}`` (default 1: weights carry the units).
+        """
+        if aggregate not in ("max", "mean"):
+            raise ValueError(f"aggregate must be 'max' or 'mean', got {aggregate!r}")
+        if n_save < 2:
+            raise ValueError(f"n_save = {n_save} must be at least 2")
+        track = jt.Track.paper() if track is None else track
+        v = np.atleast_1d(np.asarray(speeds, dtype=float))
+        if v.ndim != 1 or not np.all(np.isfinite(v) & (v > 0)):
+            raise ValueError(f"speeds = {speeds} m/s must be positive and finite")
+        w = np.zeros(len(METRICS))
+        for name, wk in parse_weights(weights).items():
+            w[INDEX[name]] = wk
+        for name, lim, unit in (("u_limit", u_limit, "N"),
+                                ("guide_force_limit", guide_force_limit, "N")):
+            if not lim > 0:
+                raise ValueError(f"{name} = {lim} {unit} must be positive (inf: none)")
+        T = _nominal_temperatures()
+        for name, t in (temperatures or {}).items():
+            T[INDEX[metric_name(name)]] = float(t)
+        s = np.ones(len(METRICS))
+        for name, sk in (scales or {}).items():
+            s[INDEX[metric_name(name)]] = float(sk)
+        if not (np.all(T > 0) and np.all(s > 0)):
+            raise ValueError("temperatures and scales must be positive")
+        f = lambda x: jnp.asarray(x, dtype=float)
+        return cls(track, f(v), f(w), f(s), f(np.zeros(len(METRICS))), f(T), f(Q_diag), f(R),
+                   f(u_limit), f(guide_force_limit), f(max_abscissa), f(penalty_weight),
+                   f(speed_temperature), f(main_curve_direction(track)), aggregate,
+                   int(n_save), settings or TUNING_SETTINGS)
+
+    @property
+    def terms(self) -> dict[str, float]:
+        """The nonzero weights by metric name."""
+        w = np.asarray(self.weights)
+        return {m: float(w[i]) for i, m in enumerate(METRICS) if w[i] != 0}
+
+    def normalized(self, vehicle, controller, *, temperature: float = 0.02) -> Objective:
+        """A copy with scales and temperatures taken from a reference design.
+
+        Each scale becomes the metric's exact value at the reference, aggregated over the
+        speeds like the cost (so the reference's exact objective is ``sum_k w_k`` with the
+        mean, at most that with the max). A guide-
+        spring peak is measured from the reference preload (offset ``F_p``, scale the peak
+        deviation from it), so that a unit weight values a relative change of the dynamic
+        guide force as much as the same relative change of any other metric. Each temperature
+        becomes ``temperature`` times the scale.
+        """
+        return self.normalized_from(speed_costs(self, vehicle, controller).rollout,
+                                    float(vehicle.F_p), temperature=temperature)
+
+    def normalized_from(self, rollout: Rollout, F_p: float, *,
+                        temperature: float = 0.02) -> Objective:
+        """:meth:`normalized` from the reference's per-speed :class:`Rollout` (vmapped) and
+        preload ``F_p`` [N]: no new rollout, no new compilation."""
+        if not bool(np.all(rollout.ok)):
+            raise ValueError("the reference design's rollout failed at speeds "
+                             f"{np.asarray(self.speeds)[~np.asarray(rollout.ok)]} m/s")
+        ex = np.asarray(rollout.exact)
+        agg = ex.max(axis=0) if self.aggregate == "max" else ex.mean(axis=0)
+        offsets = np.zeros(len(METRICS))
+        for m in FORCE_PEAKS:
+            offsets[INDEX[m]] = F_p
+        dyn = np.abs(agg - offsets)
+        scales = np.where(dyn > 0, dyn, 1.0)
+        temps = np.where(dyn > 0, temperature * dyn, np.asarray(self.temperatures))
+        return eqx.tree_at(lambda o: (o.scales, o.offsets, o.temperatures), self,
+                           tuple(jnp.asarray(x) for x in (scales, offsets, temps)))
+
+
+def _nominal_temperatures() -> np.ndarray:
+    """Soft-maximum temperatures for an objective without a reference: ~1 % of the passive
+    paper vehicle's peaks on a short curve entry at 12-20 m/s (in each metric's unit)."""
+    nominal = {"y_peak_m": 5e-5, "yaw_peak_rad": 5e-6, "yaw_rate_peak_rad_s": 1e-5,
+               "guide_force_front_inner_peak_N": 5.0, "guide_force_rear_inner_peak_N": 5.0,
+               "guide_force_peak_N": 5.0, "lat_accel_peak_m_s2": 4e-3,
+               "actuator_force_peak_N": 5.0}
+    return np.array([nominal.get(m, 1.0) for m in METRICS])
+
+
+def _rollout(objective: Objective, vehicle, controller, speed, adjoint=None) -> Rollout:
+    o = objective
+    return rollout_metrics(vehicle, controller, o.track, speed, n_save=o.n_save,
+                           settings=o.settings, temperatures=o.temperatures, Q_diag=o.Q_diag,
+                           R=o.R, direction=o.direction, adjoint=adjoint)
+
+
+class SpeedCost(NamedTuple):
+    """The cost at one speed and its parts (see :class:`Objective`).
+
+    Attributes:
+        cost: total (weighted metrics + penalties), normalised units; FAIL_COST if not ok.
+        metrics_cost: the weighted sum of smooth metrics.
+        metrics_cost_exact: the same with exact peaks (reports).
+        penalty_actuator, penalty_guide_force, penalty_stability: the three penalties.
+        abscissa: closed-loop spectral abscissa [1/s].
+        rollout: the :class:`Rollout`.
+    """
+
+    cost: Any
+    metrics_cost: Any
+    metrics_cost_exact: Any
+    penalty_actuator: Any
+    penalty_guide_force: Any
+    penalty_stability: Any
+    abscissa: Any
+    rollout: Rollout
+
+
+def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None) -> SpeedCost:
+    """The cost of ``(vehicle, controller)`` at one speed (differentiate this, vmap over speed).
+
+    Failed rollouts (``rollout.ok`` false) cost :data:`FAIL_COST`; the cost is then a
+    constant, but a gradient taken through the failed solve may still be non-finite and must
+    be discarded by the caller (see :func:`tuning.tune.value_and_grad`).
+    """
+    o = objective
+    r = _rollout(o, vehicle, controller, speed, adjoint)
+    norm = o.weights / o.scales
+    mc, mce = jnp.dot(norm, r.smooth - o.offsets), jnp.dot(norm, r.exact - o.offsets)
+    relu2 = lambda x: jnp.maximum(x, 0.0) ** 2
+    p_u = relu2(r.smooth[INDEX["actuator_force_peak_N"]] / o.u_limit - 1.0)
+    p_f = relu2(r.smooth[INDEX["guide_force_peak_N"]] / o.guide_force_limit - 1.0)
+    alpha = closed_loop_abscissa(vehicle, controller, speed)
+    alpha_safe = jnp.where(jnp.isfinite(alpha), alpha, 0.0)
+    p_s = relu2(alpha_safe - o.max_abscissa)
+    total = mc + o.penalty_weight * (p_u + p_f + p_s)
+    good = r.ok & jnp.isfinite(total) & jnp.isfinite(alpha)
+    cost = jnp.where(good, total, FAIL_COST)
+    return SpeedCost(cost, mc, mce, p_u, p_f, p_s, alpha, r._replace(ok=good))
+
+
+def aggregate_costs(objective: Objective, costs):
+    """Aggregate per-speed costs: ``(value, d value / d cost_i)`` (mean or soft max)."""
+    n = costs.shape[0]
+    if objective.aggregate == "mean":
+        return jnp.mean(costs), jnp.full(n, 1.0 / n)
+    T = objective.speed_temperature
+    value = smooth_max(costs, T)
+    return value, jax.nn.softmax(costs / T)
+
+
+@eqx.filter_jit
+def speed_rollouts(objective: Objective, vehicle, controller, adjoint=None) -> Rollout:
+    """The :class:`Rollout` of every speed of ``objective`` (one vmapped, compiled call)."""
+    return jax.vmap(lambda v: _rollout(objective, vehicle, controller, v, adjoint))(
+        objective.speeds)
+
+
+@eqx.filter_jit
+def speed_costs(objective: Objective, vehicle, controller) -> SpeedCost:
+    """The :class:`SpeedCost` of every speed (vmapped, compiled)."""
+    return jax.vmap(lambda v: speed_cost(objective, vehicle, controller, v))(objective.speeds)
+
+
+def passive_controller(n_feedback: int = 4):
+    """A zero-gain controller: the passive vehicle, sharing the active runs' compiled code."""
+    return jt.Controller(jnp.zeros((4, n_feedback)))
+
+
+def evaluate(objective: Objective, vehicle, controller=None) -> dict[str, Any]:
+    """Exact report of a design: per-speed metrics, costs, penalties and stability.
+
+    ``controller=None`` is the passive vehicle. See :func:`report` for the contents.
+    """
+    controller = passive_controller() if controller is None else controller
+    return report(objective, vehicle, controller, speed_costs(objective, vehicle, controller))
+
+
+def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str, Any]:
+    """The JSON-friendly report of per-speed costs ``sc`` (from :func:`speed_costs`, or the
+    tuning loop's own evaluation).
+
+    Contains ``objective_exact`` (the exact peaks' weighted sum, aggregated by the exact max
+    or mean over speeds), ``objective`` (the smooth value that gradients see),
+    ``worst_over_speeds`` (each metric's largest value over the speeds), ``per_speed`` rows
+    and ``stable``: every speed's closed-loop spectral abscissa below ``max_abscissa``,
+    recomputed here eagerly with NumPy's ``eigvals`` on the linearisation, independently of
+    the traced value.
+    """
+    speeds = np.asarray(objective.speeds)
+    ex = np.asarray(sc.rollout.exact)
+    ok = np.asarray(sc.rollout.ok)
+    value, _ = aggregate_costs(objective, jnp.asarray(sc.cost))
+    mce = np.where(ok, np.asarray(sc.metrics_cost_exact), np.inf)
+    exact = float(mce.max() if objective.aggregate == "max" else mce.mean())
+    abscissa = [float(np.max(np.linalg.eigvals(
+        np.asarray(closed_loop_matrix(vehicle, controller, float(v)))).real)) for v in speeds]
+    rows = []
+    for i, v in enumerate(speeds):
+        rows.append(dict(speed_m_s=float(v), ok=bool(ok[i]), cost=float(sc.cost[i]),
+                         metrics_cost_exact=float(sc.metrics_cost_exact[i]),
+                         penalty_actuator=float(sc.penalty_actuator[i]),
+                         penalty_guide_force=float(sc.penalty_guide_force[i]),
+                         penalty_stability=float(sc.penalty_stability[i]),
+                         abscissa_1_s=abscissa[i], num_steps=int(sc.rollout.num_steps[i]),
+                         metrics={m: float(ex[i, j]) for j, m in enumerate(METRICS)}))
+    worst = {m: float(ex[:, j].max()) for j, m in enumerate(METRICS)}
+    return dict(objective=float(value), objective_exact=exact, terms=objective.terms,
+                aggregate=objective.aggregate, speeds_m_s=speeds.tolist(),
+                all_ok=bool(ok.all()), stable=bool(max(abscissa) < float(objective.max_abscissa)),
+                max_abscissa_1_s=max(abscissa),
+                required_abscissa_1_s=float(objective.max_abscissa),
+                u_limit_N=float(objective.u_limit),
+                guide_force_limit_N=float(objective.guide_force_limit),
+                worst_over_speeds=worst, per_speed=rows)
+
+
+__all__ = ["METRICS", "PEAKS", "FAIL_COST", "DEFAULT_SPEEDS", "TUNING_SETTINGS", "Objective",
+           "Rollout", "SpeedCost", "rollout_metrics", "closed_loop_abscissa", "speed_cost",
+           "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report", "smooth_max",
+           "smooth_abs_max", "parse_weights", "metric_name", "solve_rollout",
+           "passive_controller", "main_curve_direction"]

@@ -1,0 +1,492 @@
+"""Gradient-based tuning of the guidance: any optax optimiser over the gain and the guide springs.
+
+Decision variables (any subset, :data:`VARIABLES`):
+
+* ``K``: the feedback gain, (4, 4) on the body states or (4, 20) on all plant states
+  (``feedback="body"`` / ``"full"``), started from the LQR gain of the printed weights at the
+  design speed, from zero, from the paper's printed gain, or from a given matrix. It is
+  optimised as ``K = K_0 + z * c``, ``c`` the column RMS of the LQR gain (N/m, N s/m, N/rad,
+  N s/rad), so that one unit of ``z`` is the LQR's own size in every column.
+* ``K_g``, ``C_g``, ``F_p``: the guide-spring stiffness [N/m], damping [N s/m] and preload [N],
+  kept inside their bounds by ``x = lo + (hi - lo) sigmoid(z)`` (:data:`DEFAULT_BOUNDS`).
+
+The unvaried variables stay in the parameter vector with a zero mask, so every choice of
+``vary`` shares one compiled function. Each step evaluates every speed of the objective in one
+vmapped ``value_and_grad``; a speed whose solve failed costs ``FAIL_COST`` and its gradient is
+discarded (a failed solve can leave NaN in its gradient however its cost is masked), so one bad
+candidate cannot end a run; ``on_failure="revert"`` additionally returns to the best point so
+far when any speed failed. The result is the best point (lowest objective with every speed
+successful), its exact report, and the history of every step.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+import jaxtrack as jt
+
+from .objectives import FAIL_COST, Objective, aggregate_costs, report, speed_cost
+
+VARIABLES = ("K", "K_g", "C_g", "F_p")
+PHYSICAL = ("K_g", "C_g", "F_p")
+UNITS = {"K_g": "N/m", "C_g": "N*s/m", "F_p": "N"}
+#: Bounds of the guide-spring variables: stiffness [N/m], damping [N s/m], preload [N].
+DEFAULT_BOUNDS = {"K_g": (50e3, 1e6), "C_g": (1e3, 1e5), "F_p": (500.0, 1e4)}
+K_STARTS = ("lqr", "zero", "paper")
+FEEDBACKS = ("body", "full")
+
+
+class Design(eqx.Module):
+    """Values of the decision variables: gain ``K`` [N per state unit] and spring parameters."""
+
+    K: Any
+    K_g: Any
+    C_g: Any
+    F_p: Any
+
+    def vehicle(self, base):
+        """``base`` (:class:`jaxtrack.VehicleParams`) with this design's spring parameters."""
+        return base.replace(K_g=self.K_g, C_g=self.C_g, F_p=self.F_p)
+
+    def controller(self, template):
+        """A :class:`jaxtrack.Controller` with this gain and ``template``'s limit and lag."""
+        return jt.Controller(self.K, u_max=template.u_max, tau=template.tau, lag=template.lag)
+
+    def as_dict(self) -> dict[str, Any]:
+        return dict(K=np.asarray(self.K).tolist(), K_g=float(self.K_g), C_g=float(self.C_g),
+                    F_p=float(self.F_p))
+
+
+class Parametrization(eqx.Module):
+    """The map from unconstrained parameters ``z = {"K", "phys"}`` to a :class:`Design`."""
+
+    K_start: Any  # (4, n) [N per state unit]
+    K_scale: Any  # (n,) column scales
+    lower: Any  # (3,) bounds of K_g, C_g, F_p
+    upper: Any
+    base: Any  # (3,) values of the unvaried spring parameters
+    mask_K: Any  # 1.0 if K is varied
+    mask_phys: Any  # (3,) 1.0 where a spring parameter is varied
+    vary: tuple[str, ...] = eqx.field(static=True)
+
+    def decode(self, z) -> Design:
+        K = self.K_start + self.mask_K * z["K"] * self.K_scale
+        phys = self.lower + (self.upper - self.lower) * jax.nn.sigmoid(z["phys"])
+        phys = jnp.where(self.mask_phys > 0, phys, self.base)
+        return Design(K, phys[0], phys[1], phys[2])
+
+    def encode(self, d: Design):
+        phys = jnp.stack([jnp.asarray(d.K_g), jnp.asarray(d.C_g), jnp.asarray(d.F_p)])
+        frac = jnp.clip((phys - self.lower) / (self.upper - self.lower), 1e-12, 1 - 1e-12)
+        return {"K": (jnp.asarray(d.K) - self.K_start) / self.K_scale,
+                "phys": jnp.log(frac) - jnp.log1p(-frac)}
+
+
+class Problem(eqx.Module):
+    """Everything one tuning step needs, as one pytree (traced, so one compile serves all)."""
+
+    param: Parametrization
+    objective: Objective
+    vehicle: Any  # base jaxtrack.VehicleParams
+    template: Any  # jaxtrack.Controller: u_max, tau, lag of the tuned controller
+
+
+def _member(z, speed, problem: Problem):
+    d = problem.param.decode(z)
+    sc = speed_cost(problem.objective, d.vehicle(problem.vehicle),
+                    d.controller(problem.template), speed)
+    return sc.cost, sc
+
+
+@eqx.filter_jit
+def value_and_grad(z, problem: Problem):
+    """Objective, sanitised gradient and per-speed :class:`SpeedCost` at ``z``.
+
+    One vmapped ``value_and_grad`` over the speeds; each speed's gradient is kept only if its
+    rollout succeeded and the gradient is finite (else zero, with cost ``FAIL_COST``), then
+    combined by the chain rule of the aggregation (mean weights or soft-max weights).
+    """
+    (c, sc), g = jax.vmap(jax.value_and_grad(_member, has_aux=True), in_axes=(None, 0, None))(
+        z, problem.objective.speeds, problem)
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x.reshape(x.shape[0], -1)), axis=1)
+                                for x in jax.tree_util.tree_leaves(g)]), axis=0)
+    good = sc.rollout.ok & finite & jnp.isfinite(c)
+    c = jnp.where(good, c, FAIL_COST)
+    g = jax.tree_util.tree_map(
+        lambda x: jnp.where(good.reshape((-1,) + (1,) * (x.ndim - 1)), x, 0.0), g)
+    value, w = aggregate_costs(problem.objective, c)
+    grad = jax.tree_util.tree_map(lambda x: jnp.tensordot(w, x, axes=1), g)
+    sc = sc._replace(cost=c, rollout=sc.rollout._replace(ok=good))
+    return value, grad, sc
+
+
+def objective_value(z, problem: Problem, adjoint=None):
+    """The plain (unsanitised) objective at ``z``; with ``adjoint=diffrax.ForwardMode()`` it
+    supports ``jax.jvp`` (forward mode), which :func:`value_and_grad` (reverse) does not."""
+    def member(v):
+        d = problem.param.decode(z)
+        return speed_cost(problem.objective, d.vehicle(problem.vehicle),
+                          d.controller(problem.template), v, adjoint).cost
+
+    return aggregate_costs(problem.objective, jax.vmap(member)(problem.objective.speeds))[0]
+
+
+@jax.custom_vjp
+def loss(z, problem: Problem):
+    """The objective as a differentiable function whose gradient is :func:`value_and_grad`'s
+    sanitised one (for optimisers that differentiate a value function, e.g. L-BFGS)."""
+    return value_and_grad(z, problem)[0]
+
+
+def _loss_fwd(z, problem):
+    value, grad, _ = value_and_grad(z, problem)
+    return value, (grad, problem)
+
+
+def _loss_bwd(res, ct):
+    grad, problem = res
+    return (jax.tree_util.tree_map(lambda g: ct * g, grad),
+            jax.tree_util.tree_map(jnp.zeros_like, problem))
+
+
+loss.defvjp(_loss_fwd, _loss_bwd)
+
+
+@eqx.filter_jit
+def _update(optimizer, grad, state, z, value, problem, shrink):
+    updates, state = optimizer.update(grad, state, z, value=value, grad=grad,
+                                      value_fn=lambda x: loss(x, problem))
+    updates = jax.tree_util.tree_map(lambda u: shrink * u, updates)
+    return optax.apply_updates(z, updates), state
+
+
+OPTIMIZERS = ("adam", "lbfgs")
+
+
+def default_optimizer(steps: int, learning_rate: float = 0.05) -> optax.GradientTransformation:
+    """Adam with a cosine decay of the step size to 10 % over ``steps``."""
+    return optax.adam(optax.cosine_decay_schedule(learning_rate, max(steps, 1), alpha=0.1))
+
+
+def _optimizer(optimizer, steps: int, learning_rate: float):
+    """``(transformation, name)`` from an optax transformation or a name of OPTIMIZERS."""
+    if optimizer is None or optimizer == "adam":
+        return (default_optimizer(steps, learning_rate),
+                f"adam(cosine decay {learning_rate:g} -> {0.1 * learning_rate:g})")
+    if optimizer == "lbfgs":
+        return optax.lbfgs(), "lbfgs(zoom line search)"
+    if isinstance(optimizer, str):
+        raise ValueError(f"optimizer must be one of {OPTIMIZERS} or an optax transformation, "
+                         f"got {optimizer!r}")
+    return optimizer, type(optimizer).__name__
+
+
+def initial_gain(vehicle, start, *, feedback: str = "body", design_speed: float = 20.0):
+    """The starting gain ``K`` (4, 4 or 4, 20) and the LQR gain that sets the column scales.
+
+    ``start``: ``"lqr"`` (printed Q, R on the condensed body model, or the full model with
+    the printed Q on its body states for ``feedback="full"``, at ``design_speed``), ``"zero"``,
+    ``"paper"`` (the printed K, positions-first reading; body feedback only), or a matrix.
+    """
+    if feedback not in FEEDBACKS:
+        raise ValueError(f"feedback must be one of {FEEDBACKS}, got {feedback!r}")
+    n = 4 if feedback == "body" else 20
+    K_lqr = np.asarray(jt.lqr_controller(vehicle, design_speed,
+                                         model="body" if n == 4 else "full").K)
+    if isinstance(start, str):
+        if start == "lqr":
+            K0 = K_lqr
+        elif start == "zero":
+            K0 = np.zeros((4, n))
+        elif start == "paper":
+            if n != 4:
+                raise ValueError("the printed gain acts on the body states: use feedback='body'")
+            K0 = np.asarray(jt.paper_gain())
+        else:
+            raise ValueError(f"K start must be one of {K_STARTS} or a matrix, got {start!r}")
+    else:
+        K0 = np.asarray(start, dtype=float)
+        if K0.shape != (4, n):
+            raise ValueError(f"the starting gain must have shape (4, {n}) for feedback="
+                             f"{feedback!r}, got {K0.shape}")
+    return K0, K_lqr
+
+
+def _column_scale(K_lqr):
+    c = np.sqrt(np.mean(K_lqr**2, axis=0))
+    return np.where(c > 1e-9 * c.max(), c, c.max())
+
+
+def _check_vary(vary) -> tuple[str, ...]:
+    if isinstance(vary, str):
+        vary = [v.strip() for v in vary.split(",") if v.strip()]
+    vary = tuple(vary)
+    bad = [v for v in vary if v not in VARIABLES]
+    if bad or not vary:
+        raise ValueError(f"vary = {vary}: choose one or more of {VARIABLES}")
+    return vary
+
+
+def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale=None,
+                 bounds=None, u_max: float = math.inf, tau: float = 0.0):
+    """The :class:`Problem` and starting ``z`` for a design started at ``vehicle`` and ``K0``.
+
+    ``K_scale`` (n,) sets the gain's column scales (default: the column RMS of ``K0``, or 1e5
+    where that is zero).
+    """
+    vary = _check_vary(vary)
+    K0 = np.zeros((4, 4)) if K0 is None else np.asarray(K0, dtype=float)
+    if K_scale is None:
+        K_scale = _column_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
+    b = dict(DEFAULT_BOUNDS)
+    for name, lohi in (bounds or {}).items():
+        if name not in PHYSICAL:
+            raise ValueError(f"bounds: unknown variable {name!r}; bounded ones: {PHYSICAL}")
+        b[name] = tuple(float(x) for x in lohi)
+    lo = np.array([b[n][0] for n in PHYSICAL])
+    hi = np.array([b[n][1] for n in PHYSICAL])
+    base = np.array([float(getattr(vehicle, n)) for n in PHYSICAL])
+    for i, n in enumerate(PHYSICAL):
+        if not 0 < lo[i] < hi[i] < math.inf:
+            raise ValueError(f"bounds of {n} = ({lo[i]}, {hi[i]}) {UNITS[n]}: need "
+                             "0 < lower < upper < inf")
+        if n in vary and not lo[i] < base[i] < hi[i]:
+            raise ValueError(f"the starting {n} = {base[i]} {UNITS[n]} is outside its bounds "
+                             f"({lo[i]}, {hi[i]})")
+    f = lambda x: jnp.asarray(x, dtype=float)
+    param = Parametrization(f(K0), f(K_scale), f(lo), f(hi), f(base),
+                            f(1.0 if "K" in vary else 0.0),
+                            f([1.0 if n in vary else 0.0 for n in PHYSICAL]), vary)
+    template = jt.Controller(K0, u_max=u_max, tau=tau, lag=bool(tau > 0))
+    z0 = param.encode(Design(f(K0), *(f(x) for x in base)))
+    return Problem(param, objective, vehicle, template), z0
+
+
+@dataclass
+class TuneResult:
+    """Outcome of :func:`tune`.
+
+    Attributes:
+        design: the best :class:`Design` (numbers as NumPy).
+        vehicle: the base vehicle with the design's spring parameters.
+        controller: the tuned :class:`jaxtrack.Controller`.
+        initial: exact report of the starting design (:func:`tuning.objectives.report`).
+        final: exact report of the best design.
+        history: one dict per step (objective, exact objective, gradient norm, variables...).
+        config: the run's settings (JSON-friendly).
+        objective: the (normalised) :class:`tuning.Objective` that was minimised (None when
+            reloaded by :func:`load_result`; its scales are in ``config``).
+    """
+
+    design: Design
+    vehicle: Any
+    controller: Any
+    initial: dict[str, Any]
+    final: dict[str, Any]
+    history: list[dict[str, Any]] = field(default_factory=list)
+    config: dict[str, Any] = field(default_factory=dict)
+    objective: Any = None
+
+    def table(self) -> str:
+        """Starting versus tuned design, worst over the speeds, as text."""
+        rows = [("objective (exact peaks)", "objective_exact", 1.0, ""),
+                ("objective (smooth)", "objective", 1.0, "")]
+        lines = [f"{'':34s}{'start':>14s}{'tuned':>14s}"]
+        for label, key, scale, unit in rows:
+            lines.append(f"{label:34s}{self.initial[key] * scale:14.6g}"
+                         f"{self.final[key] * scale:14.6g} {unit}")
+        for m in self.initial["worst_over_speeds"]:
+            a, b = self.initial["worst_over_speeds"][m], self.final["worst_over_speeds"][m]
+            lines.append(f"{m:34s}{a:14.6g}{b:14.6g}")
+        lines.append(f"{'max closed-loop abscissa_1_s':34s}{self.initial['max_abscissa_1_s']:14.4f}"
+                     f"{self.final['max_abscissa_1_s']:14.4f}")
+        lines.append(f"{'stable':34s}{self.initial['stable']!s:>14s}{self.final['stable']!s:>14s}")
+        return "\n".join(lines)
+
+    def save(self, out: str | Path) -> None:
+        """Write ``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml``."""
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        if self.history:
+            cols = {k: np.array([float(r[k]) for r in self.history]) for k in self.history[0]}
+            jt.write_csv(out / "history.csv", cols)
+        jt.write_json(out / "history.json", self.history)
+        jt.write_json(out / "result.json", dict(
+            design=self.design.as_dict(), controller=dict(
+                K=np.asarray(self.controller.K).tolist(), u_max=float(self.controller.u_max),
+                tau=float(self.controller.tau), lag=bool(self.controller.lag)),
+            vehicle=self.vehicle.as_floats(), initial=self.initial, final=self.final,
+            config=self.config))
+        (out / "vehicle.toml").write_text(self.vehicle.to_toml())
+
+
+def load_result(path: str | Path) -> TuneResult:
+    """Reload a :class:`TuneResult` saved by :meth:`TuneResult.save` (or ``jaxtrack tune``)."""
+    path = Path(path)
+    try:
+        data = json.loads((path / "result.json").read_text())
+        history = json.loads((path / "history.json").read_text())
+    except FileNotFoundError as e:
+        raise ValueError(f"{path}: not a tuning result directory ({e.filename} missing)"
+                         ) from None
+    d = data["design"]
+    design = Design(np.asarray(d["K"]), d["K_g"], d["C_g"], d["F_p"])
+    vehicle = jt.VehicleParams.paper().replace(**data["vehicle"])
+    c = data["controller"]
+    u_max = math.inf if c["u_max"] is None else c["u_max"]
+    controller = jt.Controller(np.asarray(c["K"]), u_max=u_max, tau=c["tau"], lag=c["lag"])
+    return TuneResult(design, vehicle, controller, data["initial"], data["final"], history,
+                      data["config"])
+
+
+def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dict[str, Any]:
+    ok = np.asarray(sc.rollout.ok)
+    mce = np.where(ok, np.asarray(sc.metrics_cost_exact), np.inf)
+    ex = np.asarray(sc.rollout.exact)
+    from .objectives import INDEX
+
+    row = dict(step=step, objective=float(value),
+               objective_exact=float(mce.max() if objective.aggregate == "max" else mce.mean()),
+               grad_norm=float(optax.tree.norm(grad)),
+               penalty=float(np.max(np.asarray(sc.penalty_actuator + sc.penalty_guide_force
+                                               + sc.penalty_stability))),
+               max_abscissa_1_s=float(np.max(np.asarray(sc.abscissa))),
+               actuator_force_peak_N=float(ex[:, INDEX["actuator_force_peak_N"]].max()),
+               guide_force_peak_N=float(ex[:, INDEX["guide_force_peak_N"]].max()),
+               n_failed=int((~ok).sum()), time_s=float(elapsed))
+    if "K" in vary:
+        K = np.asarray(design.K)
+        row.update({f"K_{i}_{j}": float(K[i, j]) for i in range(K.shape[0])
+                    for j in range(K.shape[1])})
+    for n in PHYSICAL:
+        if n in vary:
+            row[n] = float(getattr(design, n))
+    return row
+
+
+def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback: str = "body",
+         design_speed: float = 20.0, bounds: dict | None = None, optimizer=None,
+         learning_rate: float = 0.05, steps: int = 50, log_every: int = 10,
+         out: str | Path | None = None, normalize: bool = True, u_max: float = math.inf,
+         tau: float = 0.0, on_failure: str = "revert", log=None) -> TuneResult:
+    """Minimise ``objective`` over the decision variables ``vary`` with an optax optimiser.
+
+    Args:
+        objective: a :class:`tuning.Objective` (speeds, track, weights, limits).
+        vary: subset of :data:`VARIABLES` (a tuple, or ``"K,K_g"``).
+        vehicle: the base :class:`jaxtrack.VehicleParams` (default: the paper's).
+        K0: starting gain: ``"lqr"``, ``"zero"``, ``"paper"`` or a (4, n) matrix; also the
+            gain of a run that does not vary K (use ``"zero"`` for a passive run).
+        feedback: ``"body"`` (K 4x4 on the body states) or ``"full"`` (4x20).
+        design_speed: speed of the LQR design [m/s] (start and column scales).
+        bounds: ``{"K_g": (lo, hi), ...}`` overriding :data:`DEFAULT_BOUNDS`.
+        optimizer: any optax ``GradientTransformation``, or ``"adam"`` (default:
+            :func:`default_optimizer`) or ``"lbfgs"`` (``optax.lbfgs()``, whose line search
+            differentiates :func:`loss`, i.e. reuses the sanitised gradient).
+        learning_rate: of the default optimiser.
+        steps: optimiser steps (one vmapped gradient over the speeds each, plus the line
+            search's evaluations for L-BFGS).
+        log_every: print a progress line to ``log`` every this many steps (0: never).
+        out: directory to save the history and the result to (see :meth:`TuneResult.save`).
+        normalize: set the objective's scales and temperatures at the starting design
+            (:meth:`Objective.normalized`), so the starting objective is about ``sum w``.
+        u_max: hard actuator saturation of the tuned controller [N] (inf: none; the
+            objective's ``u_limit`` is the smooth penalty).
+        tau: actuator time constant [s] (> 0 adds the lag).
+        on_failure: ``"revert"`` (when any speed fails: return to the best point, restart the
+            optimiser's state and halve its steps from then on) or ``"continue"``.
+        log: stream for the progress lines (default: ``sys.stderr`` at the time of the call).
+
+    Returns:
+        A :class:`TuneResult` with the best design (lowest objective, every speed solved).
+    """
+    if on_failure not in ("revert", "continue"):
+        raise ValueError(f"on_failure must be 'revert' or 'continue', got {on_failure!r}")
+    if steps < 0:
+        raise ValueError(f"steps = {steps} must be >= 0")
+    vary = _check_vary(vary)
+    log = sys.stderr if log is None else log
+    vehicle = jt.VehicleParams.paper() if vehicle is None else vehicle
+    K_start, K_lqr = initial_gain(vehicle, K0, feedback=feedback, design_speed=design_speed)
+    problem, z = make_problem(objective, vehicle, vary=vary, K0=K_start,
+                              K_scale=_column_scale(K_lqr), bounds=bounds, u_max=u_max, tau=tau)
+    t_start = time.perf_counter()
+    value, grad, sc = value_and_grad(z, problem)
+    if normalize:
+        problem = eqx.tree_at(lambda p: p.objective, problem, problem.objective.normalized_from(
+            sc.rollout, float(vehicle.F_p)))
+        value, grad, sc = value_and_grad(z, problem)
+    objective = problem.objective
+    if not bool(np.all(np.asarray(sc.rollout.ok))):
+        raise ValueError("the starting design fails at speeds "
+                         f"{np.asarray(objective.speeds)[~np.asarray(sc.rollout.ok)]} m/s")
+    d0 = problem.param.decode(z)
+    initial = report(objective, d0.vehicle(vehicle), d0.controller(problem.template), sc)
+    optimizer, optimizer_name = _optimizer(optimizer, steps, learning_rate)
+    state = optimizer.init(z)
+    history, best, shrink = [], (float(value), z, sc), 1.0
+    for step in range(steps + 1):
+        design = problem.param.decode(z)
+        history.append(_row(step, value, grad, sc, design, vary,
+                            time.perf_counter() - t_start, objective))
+        all_ok = bool(np.all(np.asarray(sc.rollout.ok)))
+        if all_ok and float(value) < best[0]:
+            best = (float(value), z, sc)
+        if log_every and (step % log_every == 0 or step == steps):
+            r = history[-1]
+            print(f"tune step {step:4d}/{steps}  J = {r['objective']:.6g} (exact "
+                  f"{r['objective_exact']:.6g})  |g| = {r['grad_norm']:.3g}  abscissa "
+                  f"{r['max_abscissa_1_s']:.3f} 1/s  u_peak {r['actuator_force_peak_N']:.0f} N  "
+                  f"failed {r['n_failed']}  {r['time_s']:.1f} s", file=log, flush=True)
+        if step == steps:
+            break
+        if not all_ok and on_failure == "revert":
+            z, shrink = best[1], shrink / 2
+            state = optimizer.init(z)
+            value, grad, sc = value_and_grad(z, problem)
+        z, state = _update(optimizer, grad, state, z, value, problem, jnp.asarray(shrink))
+        value, grad, sc = value_and_grad(z, problem)
+    _, z_best, sc_best = best
+    d = problem.param.decode(z_best)
+    design = Design(*(np.asarray(x) for x in (d.K, d.K_g, d.C_g, d.F_p)))
+    veh, ctrl = d.vehicle(vehicle), d.controller(problem.template)
+    final = report(objective, veh, ctrl, sc_best)
+    config = dict(vary=list(vary), steps=steps, K0=K0 if isinstance(K0, str) else "matrix",
+                  feedback=feedback, design_speed_m_s=design_speed,
+                  bounds={n: list(DEFAULT_BOUNDS[n] if not bounds or n not in bounds
+                                  else bounds[n]) for n in PHYSICAL},
+                  optimizer=optimizer_name,
+                  learning_rate=learning_rate, normalize=normalize,
+                  u_max_N=u_max, tau_s=tau, objective=dict(
+                      terms=objective.terms, aggregate=objective.aggregate,
+                      speeds_m_s=np.asarray(objective.speeds).tolist(),
+                      u_limit_N=float(objective.u_limit),
+                      guide_force_limit_N=float(objective.guide_force_limit),
+                      max_abscissa_1_s=float(objective.max_abscissa),
+                      n_save=objective.n_save, rtol=objective.settings.rtol,
+                      scales=np.asarray(objective.scales).tolist(),
+                      offsets=np.asarray(objective.offsets).tolist(),
+                      temperatures=np.asarray(objective.temperatures).tolist()),
+                  wall_time_s=time.perf_counter() - t_start)
+    result = TuneResult(design, veh, ctrl, initial, final, history, config, objective)
+    if out is not None:
+        result.save(out)
+    return result
+
+
+__all__ = ["VARIABLES", "DEFAULT_BOUNDS", "Design", "Parametrization", "Problem",
+           "TuneResult", "tune", "load_result", "make_problem", "value_and_grad", "loss",
+           "objective_value",
+           "initial_gain", "default_optimizer"]
