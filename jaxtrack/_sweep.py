@@ -208,7 +208,7 @@ def tabulate(track, vehicle, s0, scale, taus) -> TabulatedTrack:
     taus = jnp.asarray(taus)
     stations = s0 + taus[..., None] * scale + jnp.sort(station_offsets(vehicle))
     flat = stations.reshape(-1, stations.shape[-1])
-    table = jax.lax.map(jax.vmap(track.inputs), flat, batch_size=256)
+    table = jax.lax.map(jax.vmap(track.inputs), flat, batch_size=1024)
     return TabulatedTrack(stations, TrackInputs(*(q.reshape(stations.shape) for q in table)))
 
 
@@ -636,9 +636,10 @@ def _fetch(tree, n_processes: int):
 def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
           speeds: Any = 20.0, controller=None, s0: float = 0.0,
           duration: float | None = None, n_save: int = 1201, method: str = "rk4",
-          rk4_steps: int = 24_000, max_step: float | None = None,
+          rk4_steps: int = 48_000, max_step: float | None = None,
           settings: SolverSettings | None = None,
-          histories: bool = False, chunk_size: int | None = None, devices=None,
+          ties: dict[str, str] | None = None, histories: bool = False,
+          chunk_size: int | None = None, devices=None,
           progress: bool = True, steady_fraction: float = 0.1, **grid: Any) -> SweepResult:
     """Run the model over the Cartesian product of ``speeds`` and the ``grid`` fields.
 
@@ -657,14 +658,18 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         method: ``"rk4"`` (default, fastest: fixed steps, shared track evaluation) or
             ``"adaptive"`` (diffrax with ``settings``, as :func:`jaxtrack.simulate`).
         rk4_steps: RK4 steps per run (static: part of the compiled shape), each member's
-            step being its own duration / ``rk4_steps``. The default 24 000 gives 0.83 ms on
-            the paper's longest run (12 m/s, 20 s): guide forces within ~2e-4 N and lateral
-            accelerations within ~1e-7 m/s^2 of a tight reference, the accuracy of the default
-            adaptive run (docs/sweeps.md). Raised, which recompiles, only where RK4's stability
-            limit (from the Jacobian at rest of every member) needs more.
+            step being its own duration / ``rk4_steps``. The default 48 000 gives 0.42 ms on
+            the paper's longest run (12 m/s, 20 s) and guide forces within 7e-6 N (12 m/s) and
+            3e-6 N (20 m/s) of a tight reference: at least the accuracy of
+            :func:`jaxtrack.simulate`'s default (8e-6 N, 1.5e-5 N; docs/sweeps.md). Raised,
+            which recompiles, only where RK4's stability limit (from the Jacobian at rest of
+            every member) needs more.
         max_step: optional largest RK4 step [s]: raises the step count to reach it (then the
             count depends on the slowest member's duration, so new speeds may recompile).
         settings: :class:`~jaxtrack.SolverSettings` of the adaptive method (default: default).
+        ties: ``{field: axis}``: fields that take, in every run, the value of a swept axis
+            of the same unit, e.g. ``{"l_r": "l_x"}`` to move the running tires with the guide
+            arms (the paper's eq. (4) places both at l_x).
         histories: also return the time series of every quantity (memory: n_save per
             member and quantity).
         chunk_size: members per compiled call; default: from free memory and
@@ -726,15 +731,22 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     values = {n: axes[n][idx[:, j]] for j, n in enumerate(names)}
     n_states = N_STATES + (0 if controller is None else controller.n_states)
 
+    ties = _check_ties(ties or {}, axes)
+    for target, source in ties.items():
+        values[target] = values[source]
+
     # Group axes: fields that move the stations at which the track is read (RK4 shares one
     # step grid and one track table per group).
+    station = ("l_x", "l_g", "smoothing")
     if method == "rk4":
-        group_axes = [n for n in names if n in ("l_x", "l_g", "smoothing")
-                      or (n == "speed" and duration is not None)]
+        group_axes = [n for n in names if n in station
+                      or (n == "speed" and duration is not None)
+                      or any(t in station and s == n for t, s in ties.items())]
     else:
         group_axes = []
-    vehicle_fields = [n for n in names if n in FIELDS]
-    shared_names = tuple(n for n in group_axes if n in FIELDS)
+    shared_keys = group_axes + [t for t, s in ties.items() if s in group_axes]
+    vehicle_fields = [n for n in names if n in FIELDS] + list(ties)
+    shared_names = tuple(n for n in shared_keys if n in FIELDS)
     member_names = tuple(n for n in vehicle_fields if n not in shared_names)
     smoothing = ("fixed" if "smoothing" not in names else
                  "group" if "smoothing" in group_axes else "member")
@@ -772,7 +784,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         limit = np.minimum(h_stab, np.inf if max_step is None else 1.25 * max_step)
         for _ in range(len(_STEP_BUCKETS) + 8):
             try:
-                plans = {g: _group_plan(track, vehicle, values, members[0], group_axes, s0,
+                plans = {g: _group_plan(track, vehicle, values, members[0], shared_keys, s0,
                                         duration, length, n_save, n_sub)
                          for g, members in enumerate(groups)}
             except ValueError:  # more breaks in one save interval than steps
@@ -805,16 +817,14 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     fixed_args = None
     for c, (g, mem) in enumerate(chunks):
         pad = np.concatenate([mem, np.repeat(mem[:1], chunk_size - len(mem))])
-        shared = {n: jnp.asarray(values[n][mem[0]], float) for n in group_axes}
-        members = {n: _put(values[n][pad], batch, n_proc)
-                   for n in names if n not in group_axes or n == "speed"}
-        if "speed" not in members:
-            members["speed"] = _put(values["speed"][pad], batch, n_proc)
+        shared = {n: jnp.asarray(values[n][mem[0]], float) for n in shared_keys}
+        keys = ["speed", *member_names] + (["smoothing"] if smoothing == "member" else [])
+        members = {n: _put(values[n][pad], batch, n_proc) for n in keys}
         if g != current_group:
             current_group = g
             common = (vehicle, track, controller, jnp.asarray(s0, float), dur)
             if method == "rk4":
-                h, tau0, tables = _group_tables(plans[g], track, vehicle, shared, group_axes,
+                h, tau0, tables = _group_tables(plans[g], track, vehicle, shared, shared_keys,
                                                 s0, duration, length)
                 common = common + ((jnp.asarray(h), jnp.asarray(tau0)), tables)
             fixed_args = jax.device_put(common, repl)
@@ -863,11 +873,27 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         "devices": [str(d) for d in devices], "n_processes": n_proc,
         "direction": "left" if direction >= 0 else "right",
         "duration": "fixed" if duration is not None else "track length / speed",
-        "s0_m": float(s0), "compile_s": compile_s, "run_s": run_s,
+        "s0_m": float(s0), "ties": ties, "compile_s": compile_s, "run_s": run_s,
         "total_s": time.perf_counter() - t_start, "failed": int(failed.sum()),
     }
     return SweepResult(axes, units, summary, failed.reshape(shape), hist,
                        np.linspace(0.0, 1.0, n_save), info)
+
+
+def _check_ties(ties: dict[str, str], axes: dict[str, np.ndarray]) -> dict[str, str]:
+    for target, source in ties.items():
+        if target not in FIELDS:
+            raise ValueError(f"sweep: ties: {_why_not_a_field(target)}")
+        if target in axes:
+            raise ValueError(f"sweep: ties: {target} is itself swept; tie it or sweep it")
+        if source not in axes or source not in FIELDS:
+            swept = ", ".join(a for a in axes if a in FIELDS)
+            raise ValueError(f"sweep: ties: {target} -> {source!r}: the source must be a "
+                             f"swept VehicleParams field ({swept})")
+        if FIELDS[source].unit != FIELDS[target].unit:
+            raise ValueError(f"sweep: ties: {target} [{FIELDS[target].unit}] cannot take the "
+                             f"values of {source} [{FIELDS[source].unit}]")
+    return dict(ties)
 
 
 def _spectral_radius(vehicle, values, vehicle_fields, controller) -> np.ndarray:
@@ -905,12 +931,19 @@ def _group_plan(track, vehicle, values, i, group_axes, s0, duration, length, n_s
         tr = _with(track, ("smoothing",), [values["smoothing"][i]])
     jumps = jump_fractions(tr, _group_floats(vehicle, values, i, group_axes), s0,
                            _group_scale(values, i, s0, duration, length))
-    return step_table(n_save, n_sub, jumps) + (i,)
+    return step_table(n_save, n_sub, jumps) + (jumps,)
 
 
 def _group_tables(plan, track, vehicle, shared, group_axes, s0, duration, length):
-    """Step arrays and the track tabulated at every stage of the group's steps."""
-    h, tau0, _ = plan
+    """Step arrays and the track tabulated at every stage of the group's steps.
+
+    RK4 reads the track at the start (just inside), the middle and the end (just inside) of
+    each step. Where a step ends at a smooth point its end stage reads the next step's start
+    entry (the stations differ by 2e-6 of a step, well inside the lookup tolerance, on the same
+    smooth piece), so only the ends at breaks, and at the end of the run, are tabulated apart:
+    two track evaluations per step instead of three.
+    """
+    h, tau0, jumps = plan
     veh = _with(vehicle, tuple(n for n in group_axes if n in FIELDS),
                 [shared[n] for n in group_axes if n in FIELDS])
     tr = _with(track, ("smoothing",), [shared["smoothing"]]) if "smoothing" in shared else track
@@ -920,20 +953,34 @@ def _group_tables(plan, track, vehicle, shared, group_axes, s0, duration, length
     if key in _TABLES:
         return h, tau0, _TABLES[key]
     d = 1e-6 * h
-    # One flat call (one compilation): the three stage times of every step, then the samples.
-    taus = np.concatenate([(tau0 + d).ravel(), (tau0 + h / 2).ravel(), (tau0 + h - d).ravel(),
+    ends = (tau0 + h).ravel()
+    k = np.searchsorted(ends, jumps)
+    lo, hi = np.clip(k - 1, 0, ends.size - 1), np.clip(k, 0, ends.size - 1)
+    hit = np.where(np.abs(ends[lo] - jumps) < np.abs(ends[hi] - jumps), lo, hi)
+    if np.any(np.abs(ends[hit] - jumps) > 1e-12):
+        raise RuntimeError("internal: a break of the track inputs is not a step end")
+    left = np.unique(np.append(hit, ends.size - 1))
+    m = h.size
+    # One flat call: starts, middles, left ends at breaks, samples; padded so that nearby
+    # break counts share a compilation.
+    taus = np.concatenate([(tau0 + d).ravel(), (tau0 + h / 2).ravel(), (ends - d.ravel())[left],
                            np.linspace(0.0, 1.0, h.shape[0] + 1)])
+    n_flat = taus.size
+    taus = np.pad(taus, (0, -n_flat % 4096), mode="edge")
     flat = _tabulate_fn()(tr, veh, s0, scale, jnp.asarray(taus))
     flat = (flat.stations, flat.table)
-    m = h.size
 
-    def part(i, shape):
-        return jax.tree.map(lambda q: q[i * m:i * m + int(np.prod(shape))].reshape(
+    def rows(a, b, shape=None):
+        return jax.tree.map(lambda q: q[a:b] if shape is None else q[a:b].reshape(
             shape + q.shape[1:]), flat)
 
-    tables = tuple(part(i, h.shape) for i in range(3)) + (
-        jax.tree.map(lambda q: q[3 * m:], flat),)
-    if len(_TABLES) >= 4:  # ~60 MB each for the paper's run
+    start = rows(0, m)
+    end = jax.tree.map(lambda q, e: jnp.concatenate([q[1:], q[-1:]]).at[left].set(e),
+                       start, rows(2 * m, 2 * m + left.size))
+    tables = tuple(jax.tree.map(lambda q: q.reshape(h.shape + q.shape[1:]), t)
+                   for t in (start, rows(m, 2 * m), end)) + (
+        rows(2 * m + left.size, n_flat),)
+    if len(_TABLES) >= 4:  # ~80 MB each for the paper's run at 48 000 steps
         _TABLES.pop(next(iter(_TABLES)))
     _TABLES[key] = tables
     return h, tau0, tables

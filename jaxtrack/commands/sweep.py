@@ -69,8 +69,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--track", type=Path, metavar="FILE", help="track TOML (default: paper)")
     p.add_argument("--method", default="rk4", choices=["rk4", "adaptive"],
                    help="integrator (default: rk4, see docs/sweeps.md)")
-    p.add_argument("--max-step", type=float, default=1e-3, metavar="S",
-                   help="rk4: largest step [s] (default: 1e-3)")
+    p.add_argument("--rk4-steps", type=int, default=48_000, metavar="N",
+                   help="rk4: steps per run (default: 48000, see docs/sweeps.md)")
+    p.add_argument("--max-step", type=float, metavar="S",
+                   help="rk4: largest step [s] (raises the step count; default: none)")
     p.add_argument("--n-save", type=int, default=1201, metavar="N",
                    help="samples per run, at the same fractions of each run (default: 1201)")
     p.add_argument("--duration", type=float, metavar="S",
@@ -94,7 +96,8 @@ def _inputs(args):
 
 
 def _options(args) -> dict[str, Any]:
-    return dict(method=args.method, max_step=args.max_step, n_save=args.n_save,
+    return dict(method=args.method, rk4_steps=args.rk4_steps, max_step=args.max_step,
+                n_save=args.n_save,
                 duration=args.duration, chunk_size=args.chunk_size,
                 progress=not args.no_progress)
 
@@ -158,7 +161,7 @@ def format_table(res) -> str:
 K_G0, KG_FACTORS = 240e3, (0.7, 0.8, 0.9, 1.0, 1.1, 1.19, 1.3)
 SPEEDS = tuple(float(v) for v in range(12, 21))
 L_X = (1.425, 1.625, 1.825, 2.025, 2.225, 2.425, 2.625)
-F_P = (500.0, 1000.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0)
+F_P = (100.0, 200.0, 300.0, 500.0, 1000.0, 2000.0, 3000.0, 4000.0, 6000.0)
 PAPER = {"K_g_plus19_lat_accel_pct": 0.06, "K_g_plus19_yaw_rate_pct": -16.0,
          "lat_accel_12_m_s2": 0.05, "lat_accel_20_m_s2": 0.37}
 
@@ -168,17 +171,31 @@ def quasi_static(v, radius: float, theta: float, g: float = 9.81):
     return np.asarray(v, float) ** 2 / radius * math.cos(theta) - g * math.sin(theta)
 
 
-def cant_for(a12: float, a20: float, radius: float) -> dict[str, float]:
+def cant_for(a12: float, a20: float, radius: float, g: float = 9.81) -> dict[str, float]:
     """What the paper's two values would need: the cant angle at radius ``radius`` that gives
-    ``a12`` at 12 m/s (and what it then gives at 20 m/s), and the (R, theta) pair fitting both."""
-    # v^2/R cos(theta) - g sin(theta) = a  <=>  A cos(theta) - g sin(theta) = a, A = v^2/R.
+    ``a12`` at 12 m/s (and what it then gives at 20 m/s), and the (R, theta) pair fitting both.
+
+    Solves ``v^2/R cos(theta) - g sin(theta) = a`` by Newton from the small-angle root.
+    """
     A = 144.0 / radius
-    theta = math.atan2(A, 9.81) - math.acos(a12 / math.hypot(A, 9.81))  # small root
+    theta = (A - a12) / g
+    for _ in range(20):
+        theta -= (A * math.cos(theta) - g * math.sin(theta) - a12) / (
+            -A * math.sin(theta) - g * math.cos(theta))
     c_over_r = (a20 - a12) / (400.0 - 144.0)  # cos(theta)/R from the difference
-    theta2 = math.asin((144.0 * c_over_r - a12) / 9.81)
-    return {"theta_deg_at_R": math.degrees(theta), "a20_at_that_theta": float(
-        quasi_static(20.0, radius, theta)), "fit_R_m": math.cos(theta2) / c_over_r,
-            "fit_theta_deg": math.degrees(theta2)}
+    theta2 = math.asin((144.0 * c_over_r - a12) / g)
+    return {"theta_deg_at_R": math.degrees(theta),
+            "a20_at_that_theta": float(quasi_static(20.0, radius, theta, g)),
+            "fit_R_m": math.cos(theta2) / c_over_r, "fit_theta_deg": math.degrees(theta2)}
+
+
+K_GW = 320e3  # guiding-tire stiffness of the paper's appendix [N/m]
+
+
+def _series(k0: float, k1: float, k_tires: float) -> dict[str, float]:
+    """Guide spring in series with its two guiding tires: the unit's stiffness [kN/m]."""
+    a, b = k0 * k_tires / (k0 + k_tires), k1 * k_tires / (k1 + k_tires)
+    return {"base_kN_m": a / 1e3, "plus19_kN_m": b / 1e3, "change_pct": 100 * (b - a) / a}
 
 
 def _pct(a: float, b: float) -> float:
@@ -209,6 +226,8 @@ def run_paper_study(args: argparse.Namespace) -> int:
     kg = timed("K_g", speeds=20.0, K_g=[K_G0 * f for f in KG_FACTORS])
     sp = timed("speed", speeds=SPEEDS)
     timed("l_x", speeds=20.0, l_x=L_X)
+    # The paper's eq. (4) puts the running tires at +-l_x: move them with the guide arms.
+    timed("l_x_tied", speeds=20.0, l_x=L_X, ties={"l_r": "l_x"})
     timed("F_p", speeds=20.0, F_p=F_P)
     # What the printed 0.05 -> 0.37 m/s^2 would need: the cant that gives 0.05 at 12 m/s.
     theta0 = float(np.max(np.abs(np.asarray(track.cant_start))))
@@ -233,8 +252,8 @@ def run_paper_study(args: argparse.Namespace) -> int:
              f"cant {need['theta_deg_at_R']:.2f} deg": (sp_alt, math.radians(
                  need["theta_deg_at_R"]), radius)}, out)))
 
-    numbers = _numbers(kg, sp, results["l_x"], results["F_p"], sp_alt, theta0, radius, need,
-                       cant_m)
+    numbers = _numbers(kg, sp, results["l_x"], results["l_x_tied"], results["F_p"], sp_alt,
+                       theta0, radius, need, cant_m)
     numbers["timings_s"] = timings
     numbers["figures"] = figures
     numbers["settings"] = {k: v for k, v in opts.items() if k != "progress"}
@@ -268,7 +287,7 @@ def _row(res, i) -> dict[str, float]:
     }
 
 
-def _numbers(kg, sp, lx, fp, sp_alt, theta0, radius, need, cant_m) -> dict[str, Any]:
+def _numbers(kg, sp, lx, lx_tied, fp, sp_alt, theta0, radius, need, cant_m) -> dict[str, Any]:
     kg_vals = kg.axes["K_g"]
     i0 = int(np.argmin(abs(kg_vals - K_G0)))
     i1 = int(np.argmin(abs(kg_vals - 1.19 * K_G0)))
@@ -291,6 +310,10 @@ def _numbers(kg, sp, lx, fp, sp_alt, theta0, radius, need, cant_m) -> dict[str, 
                                              r1["peak_abs_yaw_rate_rad_s"]),
             "guide_force_peak_change_pct": _pct(r0["peak_guide_force_N"],
                                                 r1["peak_guide_force_N"]),
+            "yaw_rate_elasticity": math.log(r1["peak_abs_yaw_rate_rad_s"]
+                                            / r0["peak_abs_yaw_rate_rad_s"])
+                                   / math.log(kg_vals[i1] / kg_vals[i0]),
+            "series": _series(kg_vals[i0], kg_vals[i1], 2 * K_GW),
         },
         "speed": {
             "values_m_s": v.tolist(), "rows": rows_v,
@@ -313,7 +336,8 @@ def _numbers(kg, sp, lx, fp, sp_alt, theta0, radius, need, cant_m) -> dict[str, 
                                         rows_alt[i20]["steady_lat_accel_m_s2"]],
         },
         "l_x": {"values_m": lx.axes["l_x"].tolist(),
-                "rows": [_row(lx, i) for i in range(len(lx.axes["l_x"]))]},
+                "rows": [_row(lx, i) for i in range(len(lx.axes["l_x"]))],
+                "rows_l_r_tied": [_row(lx_tied, i) for i in range(len(lx.axes["l_x"]))]},
         "F_p": {"values_N": fp.axes["F_p"].tolist(),
                 "rows": [_row(fp, i) for i in range(len(fp.axes["F_p"]))]},
     }
@@ -337,8 +361,8 @@ def render_report(n: dict[str, Any], out: Path) -> str:
         "arc with 90 mm cant, 3.00 deg). Every run goes from rest on the straight to the end "
         "of the arc; peaks are the signed values of largest magnitude over the run, steady "
         "values the mean over its last 10 % (on the arc). Integrator: "
-        f"`{n['settings']['method']}` (docs/sweeps.md), max step "
-        f"{n['settings']['max_step'] * 1e3:g} ms, {n['settings']['n_save']} samples per run.",
+        f"`{n['settings']['method']}` (docs/sweeps.md), {n['settings']['rk4_steps']} steps "
+        f"per run, {n['settings']['n_save']} samples per run.",
         "",
         "## Figure 4: guide-spring stiffness (v = 20 m/s)",
         "",
@@ -362,7 +386,23 @@ def render_report(n: dict[str, Any], out: Path) -> str:
         L.append(f"| {val / 1e3:g} | {r['peak_lat_accel_m_s2']:+.4f} | "
                  f"{r['steady_lat_accel_m_s2']:+.4f} | {r['peak_abs_yaw_rate_rad_s'] * 1e3:.4f} "
                  f"| {r['peak_guide_force_N']:.1f} |")
+    ser = n["K_g"]["series"]
     L += [
+        "",
+        "The steady lateral acceleration does not depend on K_g at all: it is the cant "
+        "deficiency v^2/R cos(theta) - g sin(theta), which the springs transmit whatever their "
+        "stiffness; this is the paper's \"little effect on lateral acceleration\". The *peak* "
+        "at 20 m/s is the transient at the entry of the arc (the steady value is only "
+        "+0.041 m/s^2 there), which a stiffer guidance transmits more strongly: +"
+        f"{kg['lat_accel_peak_change_pct']:.1f} %. The yaw rate falls by "
+        f"{-kg['yaw_rate_peak_change_pct']:.1f} %, not 16 %: each guide spring acts in series "
+        "with its two guiding tires (2 x 320 kN/m), so +19 % on K_g is +"
+        f"{ser['change_pct']:.1f} % on the unit's stiffness ({ser['base_kN_m']:.1f} -> "
+        f"{ser['plus19_kN_m']:.1f} kN/m), and the running tires (unchanged) carry part of the "
+        "yaw restoring and damping. A -16 % would need the yaw rate to scale almost as 1/K_g; "
+        "in the model it scales as K_g^"
+        f"{kg['yaw_rate_elasticity']:.2f} at 240 kN/m. K_g itself is an assumption (not "
+        "printed, docs/model.md): the paper's base value, and so its percentages, are unknown.",
         "",
         "## Figure 5: speed",
         "",
@@ -407,28 +447,41 @@ def render_report(n: dict[str, Any], out: Path) -> str:
         f"cant the model gives |a| = {abs(a12):.2f} m/s^2 at 12 m/s and {abs(a20):.2f} m/s^2 "
         "at 20 m/s (peaks).",
         "",
-        "## Figure 6: guide-arm spacing l_x (v = 20 m/s; running tires stay at l_r = "
-        "2.025 m)",
+        "## Figure 6: guide-arm spacing l_x (v = 20 m/s)",
         "",
-        "| l_x [m] | peak a [m/s^2] | peak abs yaw rate [mrad/s] | peak abs y_b [mm] | peak "
-        "guide force [N] |",
-        "|---|---|---|---|---|",
+        "Two readings of l_x: the guide arms alone (the running tires stay at l_r = 2.025 m), "
+        "and guide arms and running tires together (l_r = l_x, as the paper's eq. (4) and (6) "
+        "place the running tires at +-l_x; `ties={\"l_r\": \"l_x\"}`).",
+        "",
+        "| l_x [m] | peak a [m/s^2] | peak abs yaw rate [mrad/s] | peak guide force [N] | "
+        "with l_r = l_x: peak abs yaw rate [mrad/s] | peak guide force [N] |",
+        "|---|---|---|---|---|---|",
     ]
-    for val, r in zip(n["l_x"]["values_m"], n["l_x"]["rows"], strict=True):
+    lx, lt = n["l_x"]["rows"], n["l_x"]["rows_l_r_tied"]
+    for val, r, t in zip(n["l_x"]["values_m"], lx, lt, strict=True):
         L.append(f"| {val:g} | {r['peak_lat_accel_m_s2']:+.4f} | "
-                 f"{r['peak_abs_yaw_rate_rad_s'] * 1e3:.4f} | {r['peak_abs_y_body_m'] * 1e3:.3f} "
-                 f"| {r['peak_guide_force_N']:.1f} |")
-    lx = n["l_x"]["rows"]
+                 f"{r['peak_abs_yaw_rate_rad_s'] * 1e3:.4f} | {r['peak_guide_force_N']:.1f} | "
+                 f"{t['peak_abs_yaw_rate_rad_s'] * 1e3:.4f} | {t['peak_guide_force_N']:.1f} |")
+    lo, hi = n["l_x"]["values_m"][0], n["l_x"]["values_m"][-1]
+    trend = "decreases" if lt[0]["peak_abs_yaw_rate_rad_s"] < lt[-1][
+        "peak_abs_yaw_rate_rad_s"] else "increases"
     L += [
         "",
         "The paper: shortening l_x reduces the yaw motion, while the maximal guide force and "
-        f"the lateral acceleration change little. The model, l_x {n['l_x']['values_m'][0]:g} "
-        f"-> {n['l_x']['values_m'][-1]:g} m: peak yaw rate "
-        f"{lx[0]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} -> "
-        f"{lx[-1]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} mrad/s, peak guide force "
-        f"{lx[0]['peak_guide_force_N']:.0f} -> {lx[-1]['peak_guide_force_N']:.0f} N, peak "
-        f"lateral acceleration {lx[0]['peak_lat_accel_m_s2']:+.3f} -> "
-        f"{lx[-1]['peak_lat_accel_m_s2']:+.3f} m/s^2.",
+        "the lateral acceleration change little. The model agrees on the guide force and the "
+        f"lateral acceleration (peak {lx[0]['peak_lat_accel_m_s2']:+.3f} -> "
+        f"{lx[-1]['peak_lat_accel_m_s2']:+.3f} m/s^2, guide force "
+        f"{lx[0]['peak_guide_force_N']:.0f} -> {lx[-1]['peak_guide_force_N']:.0f} N for "
+        f"l_x {lo:g} -> {hi:g} m) but not on the yaw: shortening the guide arms alone "
+        f"*raises* the peak yaw rate ({lx[-1]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} mrad/s at "
+        f"{hi:g} m, {lx[0]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} mrad/s at {lo:g} m), since "
+        "the springs' yaw stiffness 4 K_g l_x^2 falls with l_x^2 while the yaw excitation by "
+        "the curvature rate does not. Moving the running tires with them, shortening l_x "
+        f"{trend} the yaw rate "
+        f"({lt[-1]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} -> "
+        f"{lt[0]['peak_abs_yaw_rate_rad_s'] * 1e3:.3f} mrad/s). The paper's claim is "
+        "therefore not a property of this model for either reading (the data of its Figure 6 "
+        "are not in the text, so its mechanism cannot be checked).",
         "",
         "## Preload F_p (v = 20 m/s)",
         "",
@@ -443,15 +496,22 @@ def render_report(n: dict[str, Any], out: Path) -> str:
                  f"{r['min_guide_tire_deflection_m'] * 1e3:.3f} | "
                  f"{'yes' if r['contact_lost'] else 'no'} |")
     fp = n["F_p"]["rows"]
+    fpv = n["F_p"]["values_N"]
+    kept = [r for r in fp if not r["contact_lost"]]
+    lost = [v for v, r in zip(fpv, fp, strict=True) if r["contact_lost"]]
+    yaw = [r["peak_abs_yaw_rate_rad_s"] * 1e3 for r in kept]
     L += [
         "",
         "The paper: variations of the preload have little effect on yaw and lateral motion, "
-        "but a preload is needed for normal running. The model: while every guiding tire "
-        "stays in contact the preloads cancel in the body's equations and the motion is "
-        "(nearly) unchanged; a preload too small for the curving load lets a guiding tire "
-        "lift off (last columns), after which the guidance changes.",
-        f"Peak yaw rate over the grid: {min(r['peak_abs_yaw_rate_rad_s'] for r in fp) * 1e3:.3f}"
-        f" .. {max(r['peak_abs_yaw_rate_rad_s'] for r in fp) * 1e3:.3f} mrad/s.",
+        "but an appropriate preload is needed for normal running. The model: while every "
+        "guiding tire stays in contact the preloads of the two sides cancel in the body's "
+        "equations, so the motion does not change at all (peak yaw rate "
+        f"{min(yaw):.4f} .. {max(yaw):.4f} mrad/s over those runs) and the guide force "
+        "shifts by the preload; "
+        + (f"below {min(v for v in fpv if v not in lost):g} N a guiding tire lifts off "
+           f"(F_p = {', '.join(f'{v:g}' for v in lost)} N), and the guidance then changes: "
+           "the preload's role is to keep the tires in contact."
+           if lost else "no run of the grid loses contact."),
         "",
         "## Files",
         "",
