@@ -12,60 +12,52 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from ._control import Controller as Controller  # noqa: E402
-from ._dynamics import (  # noqa: E402
-    N_STATES as N_STATES,
-    STATE_NAMES as STATE_NAMES,
-    UNIT_NAMES as UNIT_NAMES,
-    Loads as Loads,
-    Model as Model,
-    loads as loads,
-    outputs as outputs,
-    vector_field as vector_field,
-)
-from ._guidance import (  # noqa: E402
-    PAPER_K_PRINTED as PAPER_K_PRINTED,
-    InverseLQR as InverseLQR,
-    inverse_lqr as inverse_lqr,
-    lqr_controller as lqr_controller,
-    lqr_gain as lqr_gain,
-    paper_controller as paper_controller,
-    paper_gain as paper_gain,
-    side_by_side as side_by_side,
-)
-from ._io import read_csv as read_csv, write_csv as write_csv, write_json as write_json  # noqa: E402
-from ._linear import (  # noqa: E402
-    ConstantTrack as ConstantTrack,
-    Modes as Modes,
-    StateSpace as StateSpace,
-    body_model as body_model,
-    condense as condense,
-    linearize as linearize,
-    modes as modes,
-    truncate as truncate,
-)
-from ._params import FIELDS as FIELDS, VehicleParams as VehicleParams  # noqa: E402
-from ._params import assumptions as assumptions  # noqa: E402
-from ._riccati import (  # noqa: E402
-    RiccatiError as RiccatiError,
-    care as care,
-    care_diagnostics as care_diagnostics,
-    lqr as lqr,
-)
-from ._simulate import (  # noqa: E402
-    SimulationError as SimulationError,
-    SolverSettings as SolverSettings,
-    Trajectory as Trajectory,
-    simulate as simulate,
-    solve as solve,
-)
-from ._sweep import SweepResult as SweepResult, sweep as sweep  # noqa: E402
-from ._track import (  # noqa: E402
-    Arc as Arc,
-    Straight as Straight,
-    Track as Track,
-    TrackInputs as TrackInputs,
-    Transition as Transition,
-)
+from ._control import Controller as Controller
+from ._dynamics import N_STATES as N_STATES
+from ._dynamics import STATE_NAMES as STATE_NAMES
+from ._dynamics import UNIT_NAMES as UNIT_NAMES
+from ._dynamics import Loads as Loads
+from ._dynamics import Model as Model
+from ._dynamics import loads as loads
+from ._dynamics import outputs as outputs
+from ._dynamics import vector_field as vector_field
+from ._guidance import PAPER_K_PRINTED as PAPER_K_PRINTED
+from ._guidance import InverseLQR as InverseLQR
+from ._guidance import inverse_lqr as inverse_lqr
+from ._guidance import lqr_controller as lqr_controller
+from ._guidance import lqr_gain as lqr_gain
+from ._guidance import paper_controller as paper_controller
+from ._guidance import paper_gain as paper_gain
+from ._guidance import side_by_side as side_by_side
+from ._io import read_csv as read_csv
+from ._io import write_csv as write_csv
+from ._io import write_json as write_json
+from ._linear import ConstantTrack as ConstantTrack
+from ._linear import Modes as Modes
+from ._linear import StateSpace as StateSpace
+from ._linear import body_model as body_model
+from ._linear import condense as condense
+from ._linear import linearize as linearize
+from ._linear import modes as modes
+from ._linear import truncate as truncate
+from ._params import FIELDS as FIELDS
+from ._params import VehicleParams as VehicleParams
+from ._params import assumptions as assumptions
+from ._riccati import RiccatiError as RiccatiError
+from ._riccati import care as care
+from ._riccati import care_diagnostics as care_diagnostics
+from ._riccati import lqr as lqr
+from ._simulate import SimulationError as SimulationError
+from ._simulate import SolverSettings as SolverSettings
+from ._simulate import Trajectory as Trajectory
+from ._simulate import simulate as simulate
+from ._simulate import solve as solve
+from ._sweep import SweepResult as SweepResult
+from ._sweep import sweep as sweep
+from ._track import Arc as Arc
+from ._track import Straight as Straight
+from ._track import Track as Track
+from ._track import TrackInputs as TrackInputs
+from ._track import Transition as Transition
 
 __version__ = "0.1.0"
