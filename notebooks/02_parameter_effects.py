@@ -191,30 +191,29 @@ plt.show()
 #
 # In the model the running tires sit at $\pm l_r$, a separate (assumed) parameter equal to
 # $l_x$ by default, because eq. (4) of the paper puts them at $\pm l_x$. So the paper's $l_x$
-# study moves both. One sweep over the product $l_x \times l_r$ answers both readings: the
-# diagonal $l_r = l_x$ (the paper's model) and the row $l_r$ = 2.025 m (guide arms moved
-# alone).
+# study moves both: one sweep over $l_x$ with $l_r$ tied to it (`ties={"l_r": "l_x"}`). A
+# second sweep moves the guide arms alone ($l_r$ = 2.025 m), to separate the two effects.
 
 # %%
-r6 = run("l_x x l_r sweep", speeds=[V], l_x=L_X, l_r=L_X)
-s6 = r6.sel(speed=V)  # axes (l_x, l_r)
 kr = L_X.index(L_X0)
-readings = {"l_r = l_x (paper's eq. (4))": np.arange(len(L_X)),
-            "l_r = 2.025 m fixed (guide arms alone)": np.full(len(L_X), kr)}
-fmax = np.max([s6.summary[f"peak_guide_force_{u}_N"] for u in
-               ("front_inner", "front_outer", "rear_inner", "rear_outer")], axis=0)
-fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained")
 lx = np.array(L_X)
-for (lab, jr), ls in zip(readings.items(), ("o-", "s--"), strict=True):
-    ii = np.arange(len(L_X))
-    axes[0].plot(lx, fmax[ii, jr], ls, label=lab)
-    axes[1].plot(lx, mag(s6, "yaw_rate_body_rad_s")[ii, jr] * 1e3, ls, label=lab)
-    axes[2].plot(lx, mag(s6, "lat_accel_body_m_s2")[ii, jr], ls, label=lab)
-    w_lo, w_0 = mag(s6, "yaw_rate_body_rad_s")[0, jr[0]], mag(s6, "yaw_rate_body_rad_s")[kr, jr[kr]]
-    print(f"{lab}: l_x {L_X[0]} -> {L_X0} m changes the peak yaw rate by "
-          f"{pct(w_0, w_lo):+.1f} %, the largest guide force by "
-          f"{pct(fmax[kr, jr[kr]], fmax[0, jr[0]]):+.2f} %, the peak lateral acceleration by "
-          f"{pct(mag(s6, 'lat_accel_body_m_s2')[kr, jr[kr]], mag(s6, 'lat_accel_body_m_s2')[0, jr[0]]):+.1f} %")
+UNITS4 = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+fig6 = {}
+for lab, ties in (("l_r = l_x (paper's eq. (4))", {"l_r": "l_x"}),
+                  ("l_r = 2.025 m fixed (guide arms alone)", None)):
+    s6 = run(f"l_x sweep, {lab}", speeds=[V], l_x=L_X, ties=ties).sel(speed=V)
+    fig6[lab] = {
+        "force": np.max([s6.summary[f"peak_guide_force_{u}_N"] for u in UNITS4], axis=0),
+        "yaw": mag(s6, "yaw_rate_body_rad_s"), "acc": mag(s6, "lat_accel_body_m_s2")}
+fig, axes = plt.subplots(1, 3, figsize=(15, 4.2), layout="constrained")
+for (lab, d), ls in zip(fig6.items(), ("o-", "s--"), strict=True):
+    axes[0].plot(lx, d["force"], ls, label=lab)
+    axes[1].plot(lx, d["yaw"] * 1e3, ls, label=lab)
+    axes[2].plot(lx, d["acc"], ls, label=lab)
+    print(f"{lab}: l_x {L_X0} -> {L_X[0]} m changes the peak yaw rate by "
+          f"{pct(d['yaw'][0], d['yaw'][kr]):+.1f} %, the largest guide force by "
+          f"{pct(d['force'][0], d['force'][kr]):+.2f} %, the peak lateral acceleration by "
+          f"{pct(d['acc'][0], d['acc'][kr]):+.1f} %")
 axes[0].set(ylabel="largest guide spring force [N]", title="maximal guide force")
 axes[1].set(ylabel="peak |yaw rate| [mrad/s]", title="yaw rate")
 axes[2].set(ylabel="peak |a_y| [m/s$^2$]", title="lateral acceleration")
@@ -243,9 +242,8 @@ fp = np.array(F_P)
 rows = {"peak |yaw rate| [mrad/s]": mag(s7, "yaw_rate_body_rad_s") * 1e3,
         "peak |a_y| [m/s^2]": mag(s7, "lat_accel_body_m_s2"),
         "peak |y_b| [mm]": mag(s7, "y_body_m") * 1e3,
-        "largest guide force - F_p [N]": np.max([s7.summary[f"peak_guide_force_{u}_N"] for u in
-                                                 ("front_inner", "front_outer", "rear_inner",
-                                                  "rear_outer")], axis=0) - fp,
+        "largest guide force - F_p [N]": np.max([s7.summary[f"peak_guide_force_{u}_N"]
+                                                 for u in UNITS4], axis=0) - fp,
         "min guiding-tire deflection [mm]": s7.summary["min_guide_tire_deflection_m"] * 1e3}
 print(f"{'quantity':34s} " + " ".join(f"{f:>9.0f}N" for f in F_P) + "   spread")
 for name, vals in rows.items():
@@ -280,10 +278,9 @@ table = [
     ("12 -> 20 m/s: peak yaw rate", "increases 'in a large scale'",
      f"{w5[j12] * 1e3:.3f} -> {w5[j20] * 1e3:.3f} mrad/s (x{w5[j20] / w5[j12]:.1f})"),
 ]
-for lab, jr in readings.items():
-    w = mag(s6, "yaw_rate_body_rad_s")[np.arange(len(L_X)), jr]
+for lab, d in fig6.items():
     table.append((f"shorter l_x ({L_X0} -> {L_X[0]} m), {lab}: peak yaw rate",
-                  "decreases", f"{pct(w[0], w[kr]):+.1f} %"))
+                  "decreases", f"{pct(d['yaw'][0], d['yaw'][kr]):+.1f} %"))
 spread_yaw = rows["peak |yaw rate| [mrad/s]"]
 table.append((f"preload {F_P[0]:.0f} -> {F_P[-1]:.0f} N: peak yaw rate", "little effect",
               f"{pct(spread_yaw[-1], spread_yaw[0]):+.1e} %"))
@@ -306,10 +303,11 @@ for r in table:
 #   19.24 m/s, so the steady value goes from -0.31 to +0.04 m/s$^2$ and the peak magnitude
 #   *falls* from 0.38 (12 m/s) to 0.12 m/s$^2$ (20 m/s). The printed values are not the
 #   uncompensated acceleration of this cant (docs/model.md section 10).
-# * $l_x$: the paper's advice is **contradicted**: shortening $l_x$ from 2.025 to 1.6 m
-#   *raises* the peak yaw rate by about 40 %, whether the running tires move with the guide
-#   arms (the paper's eq. (4)) or not: the guide couple that resists yaw grows as $l_x^2$. The
-#   maximal guide force and lateral acceleration change by 1-2 %, as the paper says.
+# * $l_x$: the paper's advice is **contradicted**: shortening $l_x$ from 2.025 m *raises* the
+#   peak yaw rate, by about 40 % at 1.6 m and 51 % at 1.5 m, whether the running tires move
+#   with the guide arms (the paper's eq. (4)) or not: the guide couple that resists yaw grows
+#   as $l_x^2$. The maximal guide force and lateral acceleration change by 1-2 %, as the paper
+#   says.
 # * Preload: no effect on the motions (to round-off in the linear range of the springs), as
 #   the paper says; the contact margin grows linearly with it (notebook 5 finds the speed at
 #   which it runs out).

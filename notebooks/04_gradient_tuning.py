@@ -157,7 +157,8 @@ plt.show()
 #
 # * **robust**: the worst case over the speed set;
 # * **nominal**: 20 m/s only (the speed set repeats 20 m/s, so both designs have the same
-#   array shapes and share one compiled gradient; the soft maximum of equal costs is the cost).
+#   array shapes and share one compiled gradient; the soft maximum of $n$ equal costs is the
+#   cost plus the constant $T\log n$, so its gradient is that of the 20 m/s cost).
 
 # %%
 track = jt.Track.from_segments([jt.Straight(LENGTHS[0]), jt.Transition(LENGTHS[1]),
@@ -254,9 +255,16 @@ for name, res in results.items():
 #   $R = 10^{-10}$ miss by 98 %).
 # * Starting from the LQR gain of the printed weights, Adam through the rollout lowers the
 #   worst-case peak front inner guide force at a bounded actuator force while keeping the
-#   closed loop stable, and moves the guide-spring stiffness (printed above); the robust
-#   design keeps its gain over the whole speed range, while the nominal one is tuned for 20 m/s
-#   only (see the table).
+#   closed loop stable. Full mode (80 m curve entry, 12-20 m/s, 40 steps): the robust design
+#   lowers the worst case from 3475 N (LQR, at 12 m/s) to 3188 N: the dynamic part above the
+#   3000 N preload falls from 475 to 188 N (-60 %), with at most 1015 N of actuator force
+#   (limit 1500 N) and a spectral abscissa of -0.62 1/s (required < -0.5). It softens the
+#   guide springs, $K_g$ 240 -> 152 kN/m, and moves the gain far from the LQR one (relative
+#   change 2.1).
+# * The nominal design reaches the floor at 20 m/s (the front inner force never exceeds its
+#   preload: 3000.0 N) but is *worse* than the LQR reference at 12 m/s (3503 vs 3475 N): a
+#   design for one speed does not carry over; the robust one is within 3146-3188 N over the
+#   whole range. Quick mode (4 steps) shows the same directions with smaller changes.
 # * Gradients are through full nonlinear rollouts: the objective's peaks are log-sum-exp soft
 #   maxima (the exact peaks are reported beside them), failed solves are penalties, not
 #   exceptions.

@@ -3,6 +3,7 @@
     python notebooks/run_all.py              # quick mode (JAXTRACK_NB_QUICK=1, what CI runs)
     python notebooks/run_all.py --full       # the full problem sizes
     python notebooks/run_all.py 01 05        # only the notebooks whose names start so
+    python notebooks/run_all.py --executed /tmp/out   # also keep the executed notebooks
 
 Each ``NN_name.py`` (py:percent) is read with jupytext and executed top to bottom on a fresh
 ``python3`` kernel of this interpreter, with ``notebooks/`` as the working directory (figures
@@ -33,11 +34,19 @@ def ensure_kernel() -> None:
     jupyter_client replaces a spec's ``python`` argv[0] by ``sys.executable``, so the spec found
     runs this interpreter (the one with jaxtrack installed).
     """
-    from jupyter_client.kernelspec import find_kernel_specs
+    from jupyter_client.kernelspec import KernelSpecManager, find_kernel_specs
 
     if KERNEL not in find_kernel_specs():
         subprocess.run([sys.executable, "-m", "ipykernel", "install", "--sys-prefix"],
                        check=True)
+    spec = KernelSpecManager().get_kernel_spec(KERNEL)
+    exe = spec.argv[0]
+    major, minor = sys.version_info[:2]
+    generic = {"python", f"python{major}", f"python{major}.{minor}"}
+    if exe not in generic and Path(exe).resolve() != Path(sys.executable).resolve():
+        raise RuntimeError(f"the {KERNEL!r} kernelspec in {spec.resource_dir} runs {exe}, not "
+                           f"this interpreter ({sys.executable}); remove it or run "
+                           f"`{sys.executable} -m ipykernel install --sys-prefix`")
 
 
 def read(path: Path):
@@ -93,6 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("only", nargs="*", help="name prefixes of the notebooks to run")
     ap.add_argument("--full", action="store_true", help="full problem sizes (default: quick)")
     ap.add_argument("--timings", type=Path, default=HERE / "timings.json")
+    ap.add_argument("--executed", type=Path, default=None,
+                    help="also write the executed notebooks (with outputs) to this directory")
     args = ap.parse_args(argv)
     mode = "full" if args.full else "quick"
     paths = [p for p in NOTEBOOKS if not args.only or any(p.name.startswith(o)
@@ -104,13 +115,18 @@ def main(argv: list[str] | None = None) -> int:
     for p in paths:
         print(f"[{mode}] {p.name} ...", flush=True)
         try:
-            elapsed, _ = execute(p, quick=not args.full)
+            elapsed, nb = execute(p, quick=not args.full)
         except Exception as e:  # report every notebook, then fail
             failed.append(p.name)
             print(f"[{mode}] {p.name} FAILED:\n{e}", flush=True)
             record[p.stem] = None
             continue
         record[p.stem] = round(elapsed, 1)
+        if args.executed is not None:
+            import nbformat
+
+            args.executed.mkdir(parents=True, exist_ok=True)
+            nbformat.write(nb, args.executed / f"{p.stem}.ipynb")
         print(f"[{mode}] {p.name}: {elapsed:.1f} s", flush=True)
     timings["cores"] = os.cpu_count()
     args.timings.write_text(json.dumps(timings, indent=2, sort_keys=True) + "\n")
