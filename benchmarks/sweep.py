@@ -270,13 +270,18 @@ WORKERS = {"reference": worker_reference, "jaxtrack": worker_jaxtrack, "scipy": 
            "floor": worker_floor}
 
 
-def _spawn(kind: str, *extra: str, env: dict | None = None, prefix: list | None = None) -> dict:
+def _spawn(kind: str, *extra: str, env: dict | None = None, prefix: list | None = None,
+           required: bool = False) -> dict:
+    """Run a worker in a fresh process; a failure of an optional case is recorded, not fatal."""
     cmd = [*(prefix or []), sys.executable, str(Path(__file__).resolve()), "--worker", kind,
            *extra]
     p = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **(env or {})})
     if p.returncode:
-        sys.stderr.write(p.stderr[-4000:])
-        raise RuntimeError(f"worker {kind} {extra} failed ({p.returncode})")
+        sys.stderr.write(p.stderr[-2000:])
+        if required:
+            raise RuntimeError(f"worker {kind} {extra} failed ({p.returncode})")
+        return {"error": p.stderr.strip().splitlines()[-1] if p.stderr.strip() else "failed",
+                "per_sim_ms": float("nan"), "guide_force_error_N": None}
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
@@ -307,7 +312,7 @@ def main() -> None:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     t_all = time.perf_counter()
     _log("reference (Dopri8, rtol 1e-13) at 12 and 20 m/s")
-    ref = _spawn("reference")
+    ref = _spawn("reference", required=True)
     ref_path.write_text(json.dumps(ref))
     res: dict = {"machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                              "python": platform.python_version(),
@@ -324,7 +329,7 @@ def main() -> None:
         extra = ["--n", str(n), "--method", "rk4"]
         if n == ns[0]:
             extra += ["--accuracy", str(ref_path)]
-        rk4[n] = _spawn("jaxtrack", *extra)
+        rk4[n] = _spawn("jaxtrack", *extra, required=True)
         _log(f"  rk4 N={n}: {rk4[n]['per_sim_ms']:.1f} ms/run, compile {rk4[n]['compile_s']:.1f}"
              f" s, first-call overhead {rk4[n]['first_call_overhead_s']:.1f} s")
         # the same with each core a single-threaded XLA device, the batch sharded over them
@@ -345,7 +350,7 @@ def main() -> None:
     for n in ([1, 16] if args.quick else [1, 16, 64]):
         extra = ["--n", str(n), "--method", "adaptive"] + (
             ["--accuracy", str(ref_path)] if n == 16 else [])
-        adaptive[n] = _spawn("jaxtrack", *extra)
+        adaptive[n] = _spawn("jaxtrack", *extra, required=True)
         _log(f"  adaptive N={n}: {adaptive[n]['per_sim_ms']:.0f} ms/run")
     res["adaptive"] = adaptive
     strategies = {"rk4 48000 steps (default)": _spawn(
@@ -372,13 +377,13 @@ def main() -> None:
         extra = ["--method", method, "--accuracy", str(ref_path), "--target", target]
         if args.quick:
             extra += ["--quick", "--rtols", "1e-8", "1e-9"]
-        scipy_res[method] = _spawn("scipy", *extra)
+        scipy_res[method] = _spawn("scipy", *extra, required=True)
         _log(f"  {method}: rtol {scipy_res[method]['chosen_rtol']}, "
              f"{scipy_res[method]['per_sim_s']} s/run")
     res["scipy"] = scipy_res
 
     _log("floor: linearised model, ZOH, lax.scan")
-    res["floor"] = {n: _spawn("floor", "--n", str(n)) for n in ns}
+    res["floor"] = {n: _spawn("floor", "--n", str(n), required=True) for n in ns}
     res["total_wall_s"] = time.perf_counter() - t_all
     args.out.write_text(json.dumps(res, indent=1, default=float) + "\n")
     print(format_table(res))

@@ -48,7 +48,7 @@ from jax.sharding import PartitionSpec as P
 from ._dynamics import _GL_X, END, N_STATES, TIRE_END, Model, outputs, vector_field
 from ._io import unit_labels, write_csv, write_json
 from ._params import FIELDS, VehicleParams, toml_key
-from ._simulate import SolverSettings, main_curve_direction, solve
+from ._simulate import IMPLICIT, SolverSettings, main_curve_direction, solve
 from ._track import Track, TrackInputs
 
 #: Trace counter of the compiled functions (a test checks that new values do not re-trace).
@@ -424,9 +424,17 @@ def _compiled(cfg: _Config, args) -> tuple[Any, float]:
     t0 = time.perf_counter()
     # arg 0: shared group values (replicated), arg 1: members (sharded), rest replicated.
     in_specs = (P(), P("batch")) + (P(),) * (len(args) - 2)
-    f = jax.shard_map(functools.partial(_chunk, cfg), mesh=cfg.mesh, in_specs=in_specs,
-                      out_specs=P("batch"), check_vma=False)
-    exe = jax.jit(f).lower(*args).compile()
+    if cfg.method == "adaptive" and cfg.settings.solver in IMPLICIT:
+        # lineax's linear solves (the Newton steps of the implicit solvers) do not trace
+        # under shard_map (measured: "pytree does not match out_structure"): let XLA
+        # partition the vmapped solve instead (its loop then stops with the slowest device).
+        f = jax.jit(functools.partial(_chunk, cfg),
+                    in_shardings=tuple(NamedSharding(cfg.mesh, sp) for sp in in_specs),
+                    out_shardings=NamedSharding(cfg.mesh, P("batch")))
+    else:  # every device runs its own loop over its members, no communication per step
+        f = jax.jit(jax.shard_map(functools.partial(_chunk, cfg), mesh=cfg.mesh,
+                                  in_specs=in_specs, out_specs=P("batch"), check_vma=False))
+    exe = f.lower(*args).compile()
     if len(_EXECUTABLES) > 64:
         _EXECUTABLES.clear()
     _EXECUTABLES[key] = exe
