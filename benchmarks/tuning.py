@@ -11,7 +11,10 @@ objective's rollouts at ``tuning.TUNING_SETTINGS``, rtol 1e-6):
 
 For each: ``forward`` is the objective value alone (``tuning.tune.objective_value``), ``gradient``
 the tuning step (``tuning.tune.value_and_grad``: value, reverse-mode gradient through diffrax's
-``RecursiveCheckpointAdjoint``, the sanitising, per-speed costs). Measured: compile time; run
+default ``RecursiveCheckpointAdjoint``, the sanitising, per-speed costs), and
+``gradient_every_step_checkpointed`` the same gradient with a checkpoint for every step
+(``RecursiveCheckpointAdjoint(checkpoints=4096)``, through ``tuning.objectives.solve_rollout``;
+``jaxtrack.solve`` has no adjoint option). Measured: compile time; run
 time as the minimum of the repeats (the machine is shared with other runs, so the minimum is
 the least disturbed); XLA's compiled ``memory_analysis()`` (temporary and output bytes); and the
 growth of the process's peak RSS (``resource.getrusage(...).ru_maxrss``) over each case's
@@ -25,21 +28,30 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import os
 import platform
 import resource
+import sys
 import time
 from pathlib import Path
 
-import jax
-import numpy as np
+# Run as a script, this file's directory comes first on sys.path and its name would shadow the
+# tuning package.
+_HERE = Path(__file__).resolve().parent
+sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]
 
-import jaxtrack as jt
-import tuning
-from jaxtrack.commands.tune import short_track
+import diffrax  # noqa: E402
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+import jaxtrack as jt  # noqa: E402
+import tuning  # noqa: E402
+from jaxtrack.commands.tune import short_track  # noqa: E402
 
 tu = importlib.import_module("tuning.tune")
 OUT = Path(__file__).with_name("results") / "tuning.json"
 SPEED_SETS = {"single": (20.0,), "speed_set": (12.0, 14.0, 16.0, 18.0, 20.0)}
+CHECKPOINTS = 4096  # more than the accepted + rejected steps of the slowest speed (~2,600)
 
 
 def _maxrss_mib() -> float:
@@ -71,8 +83,13 @@ def bench_case(speeds, repeats: int, n_save: int) -> dict:
     vehicle = jt.VehicleParams.paper()
     K0 = np.asarray(jt.lqr_controller(vehicle, 20.0).K)
     problem, z = tu.make_problem(obj, vehicle, vary=("K", "K_g"), K0=K0)
+    # diffrax's default adjoint keeps O(sqrt(max_steps)) = 632 checkpoints for max_steps 2e5
+    # and recomputes between them; with a checkpoint per step (more memory) it recomputes none
+    every_step = diffrax.RecursiveCheckpointAdjoint(checkpoints=CHECKPOINTS)
     fns = {"forward": jax.jit(lambda z: tu.objective_value(z, problem)),
-           "gradient": jax.jit(lambda z: tu.value_and_grad(z, problem))}
+           "gradient": jax.jit(lambda z: tu.value_and_grad(z, problem)),
+           "gradient_every_step_checkpointed": jax.jit(jax.value_and_grad(
+               lambda z: tu.objective_value(z, problem, every_step)))}
     out: dict = {"speeds_m_s": list(speeds)}
     for name, fn in fns.items():
         rss0 = _maxrss_mib()
@@ -85,6 +102,8 @@ def bench_case(speeds, repeats: int, n_save: int) -> dict:
     _, _, sc = fns["gradient"](z)
     out["solver_steps"] = np.asarray(sc.rollout.num_steps).tolist()
     out["ratio_gradient_over_forward"] = out["gradient"]["run_min_s"] / out["forward"]["run_min_s"]
+    out["ratio_every_step_checkpointed_over_forward"] = (
+        out["gradient_every_step_checkpointed"]["run_min_s"] / out["forward"]["run_min_s"])
     return out
 
 
@@ -102,17 +121,19 @@ def main(argv=None) -> int:
                 n_save=args.n_save, rtol=tuning.TUNING_SETTINGS.rtol,
                 atol=tuning.TUNING_SETTINGS.atol, repeats=repeats,
                 machine=dict(platform=platform.platform(), processor=platform.machine(),
-                             cpu_count=__import__("os").cpu_count(),
-                             load_average=__import__("os").getloadavg()),
+                             cpu_count=os.cpu_count(), load_average=os.getloadavg()),
                 jax=jax.__version__, backend=jax.default_backend())
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(dict(meta=meta, cases=results), indent=2) + "\n")
     print(f"tuning gradient vs forward rollout ({meta['track']}; {args.n_save} samples, rtol "
           f"{meta['rtol']:g}; min of {repeats}; load average {meta['machine']['load_average']})")
     print(f"{'case':10s}{'speeds':>7s}{'steps':>14s}{'forward s':>11s}{'gradient s':>12s}"
-          f"{'ratio':>7s}{'compile f/g s':>15s}{'XLA temp f/g MiB':>18s}{'RSS +f/+g MiB':>15s}")
+          f"{'ratio':>7s}{'compile f/g s':>15s}{'XLA temp f/g MiB':>18s}{'RSS +f/+g MiB':>15s}"
+          f"{'ratio, every step checkpointed (XLA temp MiB)':>48s}")
     for name, r in results.items():
         f, g = r["forward"], r["gradient"]
+        e = r["gradient_every_step_checkpointed"]
+        e_tmp = f"{e['temp_MiB']:.1f}" if e["temp_MiB"] is not None else "n/a"
         steps = "/".join(str(s) for s in r["solver_steps"]) if len(r["solver_steps"]) < 3 \
             else f"{min(r['solver_steps'])}-{max(r['solver_steps'])}"
         tmp = (f"{f['temp_MiB']:.1f}/{g['temp_MiB']:.1f}" if f["temp_MiB"] is not None
@@ -120,7 +141,8 @@ def main(argv=None) -> int:
         print(f"{name:10s}{len(r['speeds_m_s']):>7d}{steps:>14s}{f['run_min_s']:>11.3f}"
               f"{g['run_min_s']:>12.3f}{r['ratio_gradient_over_forward']:>7.2f}"
               f"{f['compile_s']:>8.1f}/{g['compile_s']:<6.1f}{tmp:>18s}"
-              f"{f['maxrss_growth_MiB']:>8.0f}/{g['maxrss_growth_MiB']:<6.0f}")
+              f"{f['maxrss_growth_MiB']:>8.0f}/{g['maxrss_growth_MiB']:<6.0f}"
+              f"{r['ratio_every_step_checkpointed_over_forward']:>30.2f} ({e_tmp})")
     print(f"wrote {args.out}")
     return 0
 

@@ -6,9 +6,13 @@
 * :mod:`tuning.identify`: the unpublished K_g, C_g from the printed eigenvalues, and the
   weights Q, R behind the printed gain (:func:`identify_all`, :func:`identified_vehicle`).
 
-jaxtrack never imports this package.
+jaxtrack never imports this package. ``tuning.tune`` is the function; the module of the same
+name is reached with ``from tuning.tune import ...`` (or ``importlib.import_module``).
 """
 
+from .identify import identified_vehicle as identified_vehicle
+from .identify import identified_weights as identified_weights
+from .identify import identify_all as identify_all
 from .objectives import DEFAULT_SPEEDS as DEFAULT_SPEEDS
 from .objectives import METRICS as METRICS
 from .objectives import TUNING_SETTINGS as TUNING_SETTINGS

@@ -50,7 +50,7 @@ METRICS: tuple[str, ...] = (
     "y_rms_m",
     "yaw_peak_rad",  # max |phi_b|
     "yaw_rms_rad",
-    "yaw_rate_peak_rad_s",  # max |dphi_b/dt|
+    "yaw_rate_peak_rad_s",  # max |dphi_b/dt|, relative to the track (not v kappa + dphi_b/dt)
     "yaw_rate_rms_rad_s",
     "guide_force_front_inner_peak_N",  # max F_s of the front inner guide spring (with preload)
     "guide_force_front_inner_rms_N",  # RMS of F_s - F_p of the front inner spring
