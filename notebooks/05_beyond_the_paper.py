@@ -384,10 +384,11 @@ plt.show()
 # * Each kN of preload buys **5.49 (m/s)/kN** at 3000 N: the implicit-function derivative from
 #   one reverse pass (5.485) and the bisection slope between 2750 and 3250 N (5.488) agree to
 #   0.1 %.
-# * Below about **1000 N** of preload (850 N quasi-static, $m_b g\sin\theta/4$; the curving
-#   moment adds the rest) the *outer* tires lose contact when the vehicle runs slowly on the
-#   canted arc: a lower bound on the preload that the paper's "appropriate preload" leaves
-#   unstated.
+# * Below a preload of about **850-1000 N** the *outer* tires lose contact when the vehicle
+#   runs slowly on the canted arc (750 N loses it below about 11 m/s, 1000 N keeps 0.14 mm at
+#   6 m/s; quasi-static bound $m_b g\sin\theta/4$ = 847 N, the curving moment adds the rest):
+#   a lower bound on the preload that the paper's "appropriate preload" leaves unstated. At
+#   500 N contact holds only between about 16 and 23 m/s.
 # * **What moves the critical speed:** $d\ln v_\text{crit}/d\ln p$ = +0.42 for $F_p$, -0.40
 #   for $m_b$, +0.12 for $g$ (i.e. $v_\text{crit}^2 \approx R(4F_p/m_b + g\sin\theta)$);
 #   every other parameter below 0.04 in magnitude: the guiding tires' stiffness (-0.004), the
