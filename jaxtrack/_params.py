@@ -75,6 +75,10 @@ FIELDS: dict[str, Field] = {
 PAPER_PASSIVE_EIGENVALUES = (complex(-3.86, 10.36), complex(-2.41, 9.35))
 PAPER_ACTIVE_EIGENVALUES = (-674.81, -131.66, -0.47, -6.42)
 
+# Guide-spring values identified by tuning.identify_all (gradient through the eigenvalues of the
+# linearised model at 20 m/s to the printed passive ones); see VehicleParams.identified().
+IDENTIFIED = {"K_g": 240916.96545017185, "C_g": 14151.813040298955}
+
 
 def _as_float(x: Any) -> Any:
     """Store every parameter as a float64 array: a pytree leaf that jit traces, never a
@@ -141,6 +145,14 @@ class VehicleParams(eqx.Module):
     def paper(cls) -> VehicleParams:
         """The paper's vehicle (appendix A) with the documented assumed values."""
         return cls()
+
+    @classmethod
+    def identified(cls) -> VehicleParams:
+        """The paper's vehicle with ``K_g``, ``C_g`` identified from the printed passive
+        eigenvalues (``tuning.identify_all``; stored in tuning/identified.json, which
+        tests/test_params.py checks against these values). Residual mismatch 3.6 % (two
+        parameters cannot place four printed numbers; docs/model.md section 8)."""
+        return cls(K_g=IDENTIFIED["K_g"], C_g=IDENTIFIED["C_g"])
 
     def replace(self, **changes: Any) -> VehicleParams:
         """A copy with some fields changed (names checked)."""

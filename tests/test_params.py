@@ -77,3 +77,14 @@ def test_constructor_checks():
 def test_every_field_has_a_unit_tagged_key():
     keys = [toml_key(n) for n in FIELDS]
     assert len(set(keys)) == len(keys)
+
+
+def test_identified_preset_matches_the_identification_output():
+    import json
+    from pathlib import Path
+
+    data = json.loads((Path(__file__).parents[1] / "tuning" / "identified.json").read_text())
+    p = jt.VehicleParams.identified()
+    assert float(p.K_g) == pytest.approx(data["vehicle"]["K_g_N_per_m"], rel=1e-12)
+    assert float(p.C_g) == pytest.approx(data["vehicle"]["C_g_N_s_per_m"], rel=1e-12)
+    assert float(p.m_b) == 6600.0
