@@ -108,7 +108,11 @@ def jump_times(model: Model):
     b = model.track.segment_boundaries()
     h = model.track.smoothing / 2
     stations = jnp.sort(jnp.concatenate([b - h, b + h]))
-    return (stations - model.s0) / model.speed
+    # Where the solver steps is not part of the solution's derivative: without the
+    # stop_gradient, d/d(speed) picked up the derivative of the step placement (measured: wrong
+    # sign and magnitude). Known limit: the inputs' steps in d2cant/ds2 move with the speed,
+    # and pointwise AD misses that, so speed derivatives across a breakpoint stay approximate.
+    return jax.lax.stop_gradient((stations - model.s0) / model.speed)
 
 
 class Trajectory(eqx.Module):
