@@ -181,14 +181,13 @@ GRAD_TRACK = (3.0, 12.0, 15.0)  # 30 m: 1.5 s at 20 m/s
 
 @pytest.fixture(scope="module")
 def grad_problem(lqr_gain):
+    # explicit scales (each term of order 1) rather than a normalising rollout
     obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1,lqr_cost=1,"
                     "actuator_force_peak=0.3", track=short_track(lengths=GRAD_TRACK),
-                    speeds=(16.0, 20.0), settings=TIGHT, u_limit=900.0, aggregate="mean")
-    problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
-    _, _, sc = tu.value_and_grad(z, problem)
-    obj = obj.normalized_from(sc.rollout, float(VEH.F_p))
-    problem = eqx.tree_at(lambda p: p.objective, problem, obj)
-    return problem, z
+                    speeds=(16.0, 20.0), settings=TIGHT, u_limit=900.0, aggregate="mean",
+                    scales={"guide_force_front_inner_peak": 3500.0, "yaw_rate_rms": 3e-4,
+                            "lqr_cost": 2e-4, "actuator_force_peak": 900.0})
+    return tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
 
 
 def test_gradients_match_central_differences_and_forward_mode(grad_problem):
@@ -263,11 +262,11 @@ def test_tuning_from_lqr_lowers_the_peak_front_inner_guide_force(tmp_path):
     u_limit = 1500.0
     obj = objective("guide_force_front_inner_peak=1", u_limit=u_limit)
     log = io.StringIO()
-    res = tuning.tune(obj, vary="K", steps=6, learning_rate=0.1, log_every=3, log=log,
+    res = tuning.tune(obj, vary="K", steps=5, learning_rate=0.2, log_every=2, log=log,
                       out=tmp_path)
     gf = "guide_force_front_inner_peak_N"
     before, after = res.initial["worst_over_speeds"], res.final["worst_over_speeds"]
-    assert after[gf] < before[gf] - 40.0  # N (measured: 3474 -> 3404 N in 6 steps)
+    assert after[gf] < before[gf] - 50.0  # N (measured: 3474 -> 3388 N in 5 steps)
     assert res.final["objective_exact"] < 0.9 * res.initial["objective_exact"]
     assert after["actuator_force_peak_N"] <= u_limit
     assert res.final["stable"] and res.final["max_abscissa_1_s"] < -0.5
@@ -276,13 +275,13 @@ def test_tuning_from_lqr_lowers_the_peak_front_inner_guide_force(tmp_path):
     lam = np.linalg.eigvals(np.asarray(ss.A) - np.asarray(ss.B) @ np.asarray(
         ss.full_gain(res.controller.K)))
     assert lam.real.max() == pytest.approx(res.final["per_speed"][0]["abscissa_1_s"], abs=1e-9)
-    assert log.getvalue().count("tune step") == 3
+    assert log.getvalue().count("tune step") == 4  # steps 0, 2, 4 and the last
     # saved and reloaded
     for f in ("history.csv", "history.json", "result.json", "vehicle.toml"):
         assert (tmp_path / f).is_file()
     back = tuning.load_result(tmp_path)
     np.testing.assert_array_equal(back.controller.K, res.controller.K)
-    assert len(back.history) == 7
+    assert len(back.history) == 6
     assert back.final["objective_exact"] == res.final["objective_exact"]
     assert back.final["worst_over_speeds"] == res.final["worst_over_speeds"]
     csv = jt.read_csv(tmp_path / "history.csv")
@@ -415,3 +414,17 @@ def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
     rev = sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
                                              jax.tree_util.tree_leaves(dz), strict=True))
     assert float(tangent) == pytest.approx(float(rev), rel=1e-6)
+
+
+@pytest.mark.slow
+def test_lbfgs_and_full_state_feedback_tune():
+    """optax L-BFGS (its line search differentiates tuning.tune.loss), and a (4, 20) gain on
+    all plant states together with K_g."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
+    res = tuning.tune(obj, vary="K", steps=3, optimizer="lbfgs", log_every=0)
+    assert res.final["objective"] < res.initial["objective"]
+    assert res.config["optimizer"].startswith("lbfgs")
+    res = tuning.tune(obj, vary="K,K_g", feedback="full", steps=3, log_every=0)
+    assert np.shape(res.design.K) == (4, 20)
+    assert res.final["objective"] < res.initial["objective"] and res.final["stable"]
+    assert float(res.design.K_g) != float(VEH.K_g)
