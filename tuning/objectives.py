@@ -174,7 +174,9 @@ def solve_rollout(model, t1, n_save: int, settings, adjoint=None):
     ts = jnp.linspace(0.0, 1.0, n_save) * t1
     b = model.track.segment_boundaries()
     h = model.track.smoothing / 2
-    jump_ts = (jnp.sort(jnp.concatenate([b - h, b + h])) - model.s0) / model.speed
+    # as jaxtrack's jump_times: where the solver steps is not part of the derivative
+    jump_ts = jax.lax.stop_gradient(
+        (jnp.sort(jnp.concatenate([b - h, b + h])) - model.s0) / model.speed)
     pid = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol, dtmax=settings.max_step)
     return diffrax.diffeqsolve(
         diffrax.ODETerm(jt.vector_field), _SOLVERS[settings.solver](), t0=0.0, t1=t1, dt0=1e-3,
