@@ -186,7 +186,6 @@ def worker_floor(args) -> dict:
     """Linearised model, exact ZOH at the sample step, lax.scan over the batch."""
     import jax
     import jax.numpy as jnp
-    import jax.scipy.linalg as jsl
 
     import jaxtrack as jt
     from jaxtrack import _sweep
@@ -224,16 +223,24 @@ def worker_floor(args) -> dict:
     C = jnp.asarray(C)
 
     @jax.jit
+    def linearise(speeds, stations0):
+        return jax.vmap(linear_model, in_axes=(0, None, None))(speeds, stations0, jnp.zeros(85))
+
     def discretise(speeds, stations0):
-        dt = L / speeds / (N_SAVE - 1)
-        A, B, c = jax.vmap(linear_model, in_axes=(0, None, None))(speeds, stations0,
-                                                                  jnp.zeros(85))
-        # exact ZOH of dx/dt = A x + B w + c over one sample step: expm([[A, I], [0, 0]] dt)
-        # gives Phi = e^{A dt} and Psi = int_0^dt e^{A s} ds; Gamma = Psi B, gamma = Psi c.
-        M = jnp.zeros((n, 40, 40)).at[:, :20, :20].set(A).at[:, :20, 20:].set(jnp.eye(20))
-        E = jax.vmap(jsl.expm)(M * dt[:, None, None])
-        Phi, Psi = E[:, :20, :20], E[:, :20, 20:]
-        return Phi, Psi @ B, jnp.einsum("nij,nj->ni", Psi, c)
+        """Exact ZOH of dx/dt = A x + B w + c over one sample step: expm([[A, I], [0, 0]] dt)
+        gives Phi = e^{A dt} and Psi = int_0^dt e^{A s} ds; Gamma = Psi B, gamma = Psi c
+        (scipy's expm per run, faster here than a vmapped jax.scipy expm)."""
+        from scipy.linalg import expm
+
+        A, B, c = (np.asarray(x) for x in linearise(speeds, stations0))
+        dt = L / np.asarray(speeds) / (N_SAVE - 1)
+        M = np.zeros((40, 40))
+        Phi, Gam, gam = np.empty((n, 20, 20)), np.empty((n, 20, 85)), np.empty((n, 20))
+        for k in range(n):
+            M[:20, :20], M[:20, 20:] = A[k] * dt[k], np.eye(20) * dt[k]
+            E = expm(M)
+            Phi[k], Gam[k], gam[k] = E[:20, :20], E[:20, 20:] @ B[k], E[:20, 20:] @ c[k]
+        return jnp.asarray(Phi), jnp.asarray(Gam), jnp.asarray(gam)
 
     @jax.jit
     def scan(Phi, Gam, gam, w_all):
@@ -300,11 +307,16 @@ def main() -> None:
     ap.add_argument("--rk4-steps", type=int, default=48_000)
     ap.add_argument("--accuracy")
     ap.add_argument("--target")
-    ap.add_argument("--rtols", type=float, nargs="*", default=[1e-6, 1e-7, 1e-8, 1e-9, 1e-10])
+    ap.add_argument("--rtols", type=float, nargs="*",
+                    default=[1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12])
+    ap.add_argument("--table", type=Path, help="print the table of an existing results JSON")
     ap.add_argument("--out", type=Path, default=RESULTS)
     args = ap.parse_args()
     if args.worker:
         print(json.dumps(WORKERS[args.worker](args)))
+        return
+    if args.table:
+        print(format_table(json.loads(args.table.read_text())))
         return
 
     ns = [1, 16, 64] if args.quick else [1, 64, 256, 1024]
@@ -390,39 +402,51 @@ def main() -> None:
     print(f"\nwrote {args.out}")
 
 
+def _f(x, fmt: str) -> str:
+    return "n/a" if x is None or (isinstance(x, float) and x != x) else format(x, fmt)
+
+
 def format_table(res: dict) -> str:
-    """The benchmark table (per-run times, speed-ups, ratios)."""
-    lsoda = res["scipy"]["LSODA"]["per_sim_s"] or float("nan")
-    rk45 = res["scipy"]["RK45"]["per_sim_s"] or float("nan")
+    """The benchmark table (per-run times, speed-ups, ratios); works on the saved JSON too."""
+    sc = res["scipy"]
+    lsoda = sc["LSODA"]["per_sim_s"] or float("nan")
+    rk45 = sc["RK45"]["per_sim_s"] or float("nan")
     lines = [
         f"machine: {res['machine']['platform']}, {res['machine']['cpus']} CPUs, "
-        f"jax {res['machine']['jax']}; paper's run, speeds 12..20 m/s, {res['n_save']} samples",
-        "accuracy (max guide-force error vs Dopri8 rtol 1e-13, N) at 12 / 20 m/s: "
-        + "; ".join(f"{k}: {v.get('guide_force_error_N')}" for k, v in res["strategies"].items()),
-        f"scipy (NumPy port, loop; per run, timed on {len(res['scipy']['LSODA']['timed'])} "
-        f"run(s) and extrapolated): LSODA rtol {res['scipy']['LSODA']['chosen_rtol']} "
-        f"{lsoda:.1f} s/run, RK45 rtol {res['scipy']['RK45']['chosen_rtol']} {rk45:.1f} s/run "
-        f"({res['scipy']['LSODA']['eval_us']:.0f} us per NumPy evaluation)",
+        f"jax {res['machine']['jax']}, load average at start {res['machine']['loadavg_start']}",
+        f"case: the paper's run, N speeds over 12..20 m/s, {res['n_save']} samples per run",
+        "guide-force error vs Dopri8 rtol 1e-13 [N] at 12 / 20 m/s:",
+    ]
+    for k, v in res["strategies"].items():
+        e = v.get("guide_force_error_N") or {}
+        lines.append(f"  {k:<42} {_f(e.get('12.0'), '.2e'):>9} {_f(e.get('20.0'), '.2e'):>9}"
+                     f"   {_f(v.get('per_sim_ms'), '.0f')} ms/run (N=16)")
+    for m in ("LSODA", "RK45"):
+        r = sc[m]
+        last = r["ladder"][-1]
+        lines.append(f"scipy {m} (NumPy port, Python loop): rtol {r['chosen_rtol']} "
+                     f"(error {last['error_N']:.2e} N at 20 m/s), {_f(r['per_sim_s'], '.1f')} "
+                     f"s/run, mean of {len(r['timed'])} timed run(s), extrapolated to N")
+    lines += [
         "",
         f"{'N':>5} {'compile s':>10} {'1st-call s':>10} {'run s':>9} {'ms/run':>8} "
-        f"{'x LSODA':>8} {'x RK45':>8} {'floor ms/run':>12} {'/floor':>7} {'scan-only':>10} "
+        f"{'x LSODA':>8} {'x RK45':>8} {'floor ms/run':>12} {'/floor':>7} {'/scan':>7} "
         f"{'steps':>7} {'maxrss MB':>9} {'cores-as-devices ms/run':>24}",
     ]
     for n, r in res["rk4"].items():
         fl = res["floor"][n]
+        cd = res["rk4_cores_as_devices"][n]
         lines.append(
             f"{n:>5} {r['compile_s']:>10.1f} {r['first_call_s']:>10.1f} {r['run_s']:>9.2f} "
-            f"{r['per_sim_ms']:>8.1f} {1e3 * lsoda / r['per_sim_ms']:>8.0f} "
-            f"{1e3 * rk45 / r['per_sim_ms']:>8.0f} {fl['per_sim_ms']:>12.3f} "
+            f"{r['per_sim_ms']:>8.1f} {_f(1e3 * lsoda / r['per_sim_ms'], '8.0f')} "
+            f"{_f(1e3 * rk45 / r['per_sim_ms'], '8.0f')} {fl['per_sim_ms']:>12.3f} "
             f"{r['per_sim_ms'] / fl['per_sim_ms']:>7.0f} "
-            f"{r['per_sim_ms'] / fl['scan_per_sim_ms']:>10.0f} {r['rk4_steps']:>7} "
-            f"{r['maxrss_mb']:>9.0f} {res['rk4_cores_as_devices'][n]['per_sim_ms']:>24.1f}")
+            f"{r['per_sim_ms'] / fl['scan_per_sim_ms']:>7.0f} {r['rk4_steps']:>7} "
+            f"{r['maxrss_mb']:>9.0f} {_f(cd.get('per_sim_ms'), '24.1f')}")
     one = res["rk4_one_core"]
-    lines.append(f"one core (taskset -c 0), N={one['n']}: {one['per_sim_ms']:.1f} ms/run; load "
-                 f"average at start {res['machine']['loadavg_start']}")
+    lines.append(f"one core (taskset -c 0), N={one['n']}: {one['per_sim_ms']:.1f} ms/run")
     lines.append("adaptive (Tsit5 rtol 1e-8, diffrax, vmapped): " + ", ".join(
-        f"N={n}: {r['per_sim_ms']:.0f} ms/run, steps {r['steps_per_run']}"
-        for n, r in res["adaptive"].items()))
+        f"N={n}: {r['per_sim_ms']:.0f} ms/run" for n, r in res["adaptive"].items()))
     return "\n".join(lines)
 
 

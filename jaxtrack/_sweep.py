@@ -623,12 +623,17 @@ def _progress(done: int, total: int, chunk: int, n_chunks: int, t0: float, enabl
     sys.stderr.flush()
 
 
-def _put(x, sharding, n_processes: int):
-    """Place a host array with ``sharding``: each process supplies the shards it holds."""
-    x = np.asarray(x)
+def _put(tree, sharding, n_processes: int):
+    """Place a pytree of arrays with ``sharding``; with several processes each one supplies
+    the shards of its own devices (every process holds the same values)."""
     if n_processes == 1:
-        return jax.device_put(x, sharding)
-    return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
+        return jax.device_put(tree, sharding)
+
+    def one(x):
+        x = np.asarray(x)
+        return jax.make_array_from_callback(x.shape, sharding, lambda idx: x[idx])
+
+    return jax.tree.map(one, tree)
 
 
 def _fetch(tree, n_processes: int):
@@ -764,11 +769,14 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     groups = [np.flatnonzero(gkey == g) for g in np.unique(gkey)]
     group_size = max(len(g) for g in groups)
 
-    # Chunk size: free memory / per-member estimate, a multiple of the device count.
+    # Chunk size: free memory / per-member estimate, a multiple of the device count. On a CPU
+    # device, batches beyond a few hundred runs no longer fit the caches (measured on the
+    # paper's run, 2 cores: 1024 runs per chunk ~1.4x slower per run than 32..256).
     if chunk_size is None:
         budget = 0.25 * _available_bytes(devices[0]) * n_dev
         chunk_size = int(budget // bytes_per_member(method, n_save, n_states, histories))
-        chunk_size = max(1, min(chunk_size, group_size, 8192))
+        cap = 256 * n_dev if devices[0].platform == "cpu" else 8192
+        chunk_size = max(1, min(chunk_size, group_size, cap))
     elif not (isinstance(chunk_size, int | np.integer) and chunk_size >= 1):
         raise ValueError(f"sweep: chunk_size = {chunk_size!r} must be a positive integer")
     chunk_size = int(n_dev * math.ceil(chunk_size / n_dev))
@@ -835,8 +843,8 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                 h, tau0, tables = _group_tables(plans[g], track, vehicle, shared, shared_keys,
                                                 s0, duration, length)
                 common = common + ((jnp.asarray(h), jnp.asarray(tau0)), tables)
-            fixed_args = jax.device_put(common, repl)
-        args = (jax.device_put(shared, repl), members, *fixed_args)
+            fixed_args = _put(common, repl, n_proc)
+        args = (_put(shared, repl, n_proc), members, *fixed_args)
         if compiled is None:
             compiled, compile_s = _compiled(cfg, args)
         tr = time.perf_counter()

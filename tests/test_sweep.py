@@ -78,6 +78,21 @@ def test_bad_grid_input_is_a_clear_error(kwargs, match):
         jt.sweep(**kwargs)
 
 
+def test_ties_move_a_field_with_an_axis(track):
+    """ties={"l_r": "l_x"}: each run's l_r is its l_x (the same as setting it by hand)."""
+    res = jt.sweep(track=track, speeds=20.0, l_x=[1.6, 2.025], ties={"l_r": "l_x"},
+                   n_save=N_SAVE, rk4_steps=STEPS, progress=False)
+    one = jt.sweep(jt.VehicleParams.paper().replace(l_r=1.6), track, speeds=20.0, l_x=[1.6],
+                   n_save=N_SAVE, rk4_steps=STEPS, progress=False)
+    assert res.info["n_groups"] == 2 and res.info["ties"] == {"l_r": "l_x"}
+    for key in ("peak_yaw_rate_body_rad_s", "peak_guide_force_rear_inner_N"):
+        np.testing.assert_allclose(res.summary[key][0, 0], one.summary[key][0, 0], rtol=1e-12)
+    with pytest.raises(ValueError, match=r"l_r \[m\] cannot take the values of F_p \[N\]"):
+        jt.sweep(F_p=[3000.0], ties={"l_r": "F_p"})
+    with pytest.raises(ValueError, match="the source must be a swept VehicleParams field"):
+        jt.sweep(F_p=[3000.0], ties={"l_r": "l_x"})
+
+
 def test_bad_arguments():
     with pytest.raises(ValueError, match="method = 'euler'"):
         jt.sweep(method="euler")
@@ -204,6 +219,16 @@ def test_adaptive_solver_failure_is_per_member(track):
     assert res.failed.tolist() == [True, False]
     assert np.isnan(res.summary["peak_y_body_m"][0])
     assert np.isfinite(res.summary["peak_y_body_m"][1])
+
+
+@pytest.mark.slow
+def test_implicit_solver_sweep_runs_and_agrees(rk4, track):
+    """Kvaerno5 (lineax Newton solves: partitioned by XLA, not shard_map) agrees with RK4."""
+    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, method="adaptive",
+                   settings=jt.SolverSettings("kvaerno5", 1e-7, 1e-9), progress=False)
+    assert not res.failed.any()
+    for q in ("peak_guide_force_front_inner_N", "peak_lat_accel_body_m_s2", "peak_y_body_m"):
+        np.testing.assert_allclose(res.summary[q], rk4.summary[q], rtol=1e-4)
 
 
 # ------------------------------------------------------------------ the building blocks
