@@ -299,6 +299,47 @@ def test_cli_value_parsing():
         parse_param("K_g")
 
 
+SHORT_TRACK_TOML = """
+name = "short"
+cant_base_m = 1.7196590348367657
+smoothing_m = 2.0
+
+[[segment]]
+type = "straight"
+length_m = 10.0
+
+[[segment]]
+type = "transition"
+kind = "cubic_parabola"
+length_m = 20.0
+
+[[segment]]
+type = "arc"
+length_m = 30.0
+radius_m = 720.0
+cant_m = 0.090
+direction = "left"
+"""
+
+
+@pytest.mark.slow
+def test_cli_sweep_writes_results_and_figures(tmp_path, capsys):
+    from jaxtrack.cli import main
+
+    (tmp_path / "short.toml").write_text(SHORT_TRACK_TOML)
+    out = tmp_path / "out"
+    rc = main(["sweep", "--param", "K_g=200e3:240e3:2", "--speeds", "15,20", "--track",
+               str(tmp_path / "short.toml"), "--n-save", str(N_SAVE), "--rk4-steps",
+               str(STEPS), "--out", str(out), "--no-progress"])
+    assert rc == 0
+    for name in ("sweep.csv", "axes.json", "summary.json", "effect_speed.png",
+                 "effect_K_g.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert "4 runs, method rk4" in capsys.readouterr().out
+    assert main(["sweep", "--param", "K_gg=1", "--out", str(out)]) == 2
+    assert "unknown field 'K_gg'" in capsys.readouterr().err
+
+
 def test_numpy_port_matches_the_vector_field(track):
     """benchmarks/_numpy_model.py (the scipy baseline) is the same model, to 1e-10."""
     spec = importlib.util.spec_from_file_location(
