@@ -20,6 +20,8 @@ from ._dynamics import Loads as Loads
 from ._dynamics import Model as Model
 from ._dynamics import loads as loads
 from ._dynamics import outputs as outputs
+from ._dynamics import TrackSample as TrackSample
+from ._dynamics import track_sample as track_sample
 from ._dynamics import vector_field as vector_field
 from ._guidance import PAPER_K_PRINTED as PAPER_K_PRINTED
 from ._guidance import InverseLQR as InverseLQR
@@ -52,7 +54,10 @@ from ._simulate import SolverSettings as SolverSettings
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
 from ._simulate import solve as solve
-from ._sweep import SweepResult as SweepResult
+from .numerics.rollout import Rollout as Rollout
+from .numerics.rollout import rollout as rollout
+from .numerics.rollout import rollout_to_tolerance as rollout_to_tolerance
+from ._sweep_result import SweepResult as SweepResult
 from ._sweep import sweep as sweep
 from ._track import Arc as Arc
 from ._track import Straight as Straight

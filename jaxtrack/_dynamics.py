@@ -27,6 +27,7 @@ import numpy as np
 from ._control import actuator_force
 from ._guide import guiding_tire_force, spring_force
 from ._tires import running_tire_loads
+from ._track import TrackInputs
 
 N_UNITS = 4
 N_STATES = 4 + 4 * N_UNITS
@@ -84,20 +85,80 @@ def rail_offset(track, s, x, speed):
     ``(c, dc/dt)`` with ``dc/dt = v \int (x-\tau) \kappa'(s+\tau) d\tau`` [m/s]. ``x`` may be
     any shape.
     """
-    x = jnp.asarray(x)
+    c, dc_ds = _rail_offset_ds(track, s, jnp.asarray(x))
+    return c, speed * dc_ds
+
+
+def _rail_offset_ds(track, s, x):
+    """``(c, dc/ds)`` of :func:`rail_offset` (the station derivative: speed-free) [m], [-]."""
     tau = x[..., None] * _GL_X
     ti = jax.vmap(track.inputs)(jnp.ravel(s + tau))
     k = ti.curvature.reshape(tau.shape)
     dk = ti.dcurvature_ds.reshape(tau.shape)
     w = _GL_W * (1 - _GL_X)
-    return x**2 * jnp.sum(w * k, -1), speed * x**2 * jnp.sum(w * dk, -1)
+    return x**2 * jnp.sum(w * k, -1), x**2 * jnp.sum(w * dk, -1)
+
+
+class TrackSample(NamedTuple):
+    """What the model reads of the track at one instant: the protocol between the two.
+
+    Everything is a function of the C.G. station and the vehicle's geometry only (no speed, no
+    time), so a table of samples at given stations serves every speed (the rollout tabulates
+    it once per run or once per batch).
+
+    Attributes:
+        s: station of the body C.G. [m].
+        inputs: :class:`~jaxtrack.TrackInputs` at the C.G. (curvature and cant with their
+            station derivatives).
+        rail: (2, 2) chord offset of the guide rail at the front and rear guiding-tire stations
+            (lead, trail) from the C.G. tangent [m] (:func:`rail_offset`, D9).
+        rail_ds: (2, 2) its derivative along the track [-] (times v: the rate the tires see).
+    """
+
+    s: Any
+    inputs: Any
+    rail: Any
+    rail_ds: Any
+
+
+def tire_stations(vehicle) -> Any:
+    """Longitudinal positions of the guiding tires ahead of the C.G. [m], (4, 2) (unit, lead/trail)."""
+    return unit_positions(vehicle)[:, None] + TIRE_END[None, :] * vehicle.l_g
+
+
+def reading_offsets(vehicle) -> Any:
+    """Offsets from the C.G. [m] of every station at which :func:`track_sample` reads the track:
+    the C.G. and the Gauss-Legendre nodes of the four rail-offset integrals, (17,)."""
+    return jnp.concatenate([jnp.zeros(1), jnp.ravel(tire_stations(vehicle)[::2][..., None] * _GL_X)])
+
+
+def track_sample(track, s, vehicle) -> TrackSample:
+    """Read ``track`` (anything with ``inputs(s) -> TrackInputs``) for the C.G. at ``s`` [m].
+
+    The left and right tires of a unit are at the same station and share the offset, so the
+    rail is read at the 2 x 2 stations of units 0 (front) and 2 (rear).
+    """
+    c, dc_ds = _rail_offset_ds(track, s, tire_stations(vehicle)[::2])
+    return TrackSample(s, track.inputs(s), c, dc_ds)
+
+
+def zero_sample(dtype=float) -> TrackSample:
+    """The straight, level track's sample (the linearisation point)."""
+    z = jnp.zeros((), dtype)
+    zz = jnp.zeros((2, 2), dtype)
+    return TrackSample(z, TrackInputs(z, z, z, z, z), zz, zz)
 
 
 def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
     """All forces at time ``t`` [s] for plant state ``x`` (20,) and actuator forces ``u`` (4,)."""
+    return loads_at(track_sample(track, s0 + speed * t, vehicle), x, u, vehicle, speed)
+
+
+def loads_at(sample: TrackSample, x, u, vehicle, speed) -> Loads:
+    """All forces for plant state ``x`` (20,) and actuator forces ``u`` (4,) [N], given what the
+    model reads of the track (:class:`TrackSample`)."""
     p, v = vehicle, speed
-    s = s0 + v * t
-    ti = track.inputs(s)
+    ti = sample.inputs
     kap, dkap = ti.curvature, ti.dcurvature_ds
     y_b, dy_b, phi_b, dphi_b = x[0], x[1], x[2], x[3]
     beams = x[4:].reshape(N_UNITS, 4)
@@ -111,10 +172,9 @@ def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
     F_unit = F_s + u
 
     # Guiding tires at x_i +- l_g against the curved rail (D1, D9); left and right tires at
-    # the same station share the centreline offset, so it is evaluated at 4 stations, not 8.
-    x_t = x_i[:, None] + TIRE_END[None, :] * p.l_g
-    c, dc = rail_offset(track, s, x_t[::2], v)  # units 0 and 2: front and rear stations
-    c, dc = jnp.repeat(c, 2, axis=0), jnp.repeat(dc, 2, axis=0)
+    # the same station share the centreline offset (front: units 0, 1; rear: 2, 3).
+    c = jnp.repeat(sample.rail, 2, axis=0)
+    dc = v * jnp.repeat(sample.rail_ds, 2, axis=0)
     delta0 = p.F_p / (2 * p.K_gw)  # each of the two tires carries F_p / 2 at rest (D1)
     delta = delta0 + SIDE[:, None] * (y_e[:, None] + TIRE_END * p.l_g * phi_e[:, None] - c)
     ddelta = SIDE[:, None] * (dy_e[:, None] + TIRE_END * p.l_g * dphi_e[:, None] - dc)
@@ -130,8 +190,8 @@ def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
     beam_force = SIDE * F_unit - SIDE * (F_t[:, 0] + F_t[:, 1])
     # Tire couple, and the pivot force acting l_e off the beam C.G. (D8: whole force, F_p in).
     beam_moment = -SIDE * p.l_g * (F_t[:, 0] - F_t[:, 1]) - p.l_e * phi_e * F_unit
-    return Loads(s, kap, dkap, ti.cant, ti.dcant_ds, ti.d2cant_ds2, d, F_s, u, delta, F_t,
-                 alpha, F_y, M_z, body_force, body_moment, beam_force, beam_moment)
+    return Loads(sample.s, kap, dkap, ti.cant, ti.dcant_ds, ti.d2cant_ds2, d, F_s, u, delta,
+                 F_t, alpha, F_y, M_z, body_force, body_moment, beam_force, beam_moment)
 
 
 def inertial_terms(L: Loads, vehicle, speed):
@@ -199,18 +259,28 @@ class Model(eqx.Module):
 
 
 def _loads_of(t, y, m: Model) -> Loads:
+    return outputs_at(track_sample(m.track, m.s0 + m.speed * t, m.vehicle), y, m)[0]
+
+
+def field_at(sample: TrackSample, y, m: Model):
+    """The right-hand side for a given track sample (the rollout's tabulated form)."""
+    u, du = actuator_force(m.controller, y)
+    L = loads_at(sample, y[:N_STATES], u, m.vehicle, m.speed)
+    return jnp.concatenate([plant_derivative(y[:N_STATES], L, m.vehicle, m.speed), du])
+
+
+def outputs_at(sample: TrackSample, y, m: Model) -> tuple[Loads, Any]:
+    """The loads and the felt lateral acceleration for a given track sample."""
     u, _ = actuator_force(m.controller, y)
-    return loads(t, y[:N_STATES], u, m.vehicle, m.track, m.speed, m.s0)
+    L = loads_at(sample, y[:N_STATES], u, m.vehicle, m.speed)
+    return L, lateral_acceleration(L, m.vehicle)
 
 
 def vector_field(t, y, m: Model):
     """The model's ODE right-hand side ``dy/dt = f(t, y, m)`` (diffrax convention)."""
-    u, du = actuator_force(m.controller, y)
-    L = loads(t, y[:N_STATES], u, m.vehicle, m.track, m.speed, m.s0)
-    return jnp.concatenate([plant_derivative(y[:N_STATES], L, m.vehicle, m.speed), du])
+    return field_at(track_sample(m.track, m.s0 + m.speed * t, m.vehicle), y, m)
 
 
 def outputs(t, y, m: Model) -> tuple[Loads, Any]:
     """The loads and the felt lateral acceleration at one instant (vmap over time)."""
-    L = _loads_of(t, y, m)
-    return L, lateral_acceleration(L, m.vehicle)
+    return outputs_at(track_sample(m.track, m.s0 + m.speed * t, m.vehicle), y, m)

@@ -392,6 +392,18 @@ class Track(eqx.Module):
         """Distances of the segment boundaries, from 0 to `length`, m."""
         return jnp.append(self.s_start, self.length)
 
+    def breaks(self) -> Array:
+        """Stations where the inputs at a point are not smooth, m (the track protocol's hook).
+
+        The ends of the smoothing window at every interior segment boundary (the boundaries
+        themselves when unsmoothed): there `d2cant_ds2` steps and `dcurvature_ds` kinks. The
+        rollout integrates across them exactly. Outside `[0, length]` the inputs continue
+        unchanged, so the two ends are no breaks.
+        """
+        b = self.s_start[1:]
+        h = 0.5 * self.smoothing
+        return jnp.sort(jnp.concatenate([b - h, b + h]))
+
     def xy(self, s: ArrayLike, num: int = 4001) -> tuple[Array, Array]:
         """Plan coordinates `(x, y)` in m at distances `s`, for plotting.
 

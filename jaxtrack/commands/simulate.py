@@ -51,10 +51,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="output directory (default: results/simulate)")
     p.add_argument("--dt-save", type=float, default=0.01, metavar="S",
                    help="interval between saved samples [s] (default: 0.01)")
-    p.add_argument("--solver", default="tsit5", metavar="NAME",
-                   help="tsit5 (default), kvaerno5, kvaerno3 or dopri8")
-    p.add_argument("--rtol", type=float, default=1e-8, metavar="X",
-                   help="relative tolerance of the step-size controller (default: 1e-8)")
+    p.add_argument("--solver", default="exponential", metavar="NAME",
+                   help="exponential (default: the linear part exact, fixed grid), or an "
+                        "adaptive reference: tsit5, kvaerno5, kvaerno3, dopri8")
+    p.add_argument("--guide-force-tol", type=float, default=0.01, metavar="N",
+                   help="accepted error of the guide-spring forces [N] (default: 0.01)")
+    p.add_argument("--rtol", type=float, default=None, metavar="X",
+                   help="adaptive solvers only: relative tolerance (default: from "
+                        "--guide-force-tol)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     from jaxtrack.commands import active  # --controller {none,lqr,paper} and its options
 
@@ -89,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     vehicle = (_load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
                if args.vehicle else jt.VehicleParams.paper())
     track = _load("--track", jt.Track.from_toml, args.track) if args.track else jt.Track.paper()
-    settings = jt.SolverSettings(solver=args.solver, rtol=args.rtol)
+    settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
+                                 rtol=args.rtol)
 
     t0 = time.perf_counter()
     traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save, settings=settings)
@@ -115,8 +120,9 @@ def run(args: argparse.Namespace) -> int:
         "track_file": str(args.track) if args.track else None,
         "vehicle": vehicle.as_floats(),
         "track": track.to_dict(),
-        "solver": {"solver": settings.solver, "rtol": settings.rtol, "atol": settings.atol,
-                   "max_steps": settings.max_steps, "dtmax": settings.dtmax},
+        "solver": {"solver": settings.solver, "guide_force_tol_N": settings.guide_force_tol,
+                   "rtol": settings.rtol, "atol": settings.atol, "max_steps": settings.max_steps,
+                   "dtmax": settings.dtmax, "integration": traj.integration},
         "jaxtrack_version": jt.__version__,
         "wall_time_s": wall,
     }
@@ -163,8 +169,8 @@ def format_table(summary: dict[str, Any]) -> str:
     radius = f"R = {1 / abs(k):.6g} m" if k else "straight"
     lines = [
         f"jaxtrack simulate: v = {run_['speed_m_s']:g} m/s, track {run_['track']['name']!r} "
-        f"({summary['direction']} curve), solver {run_['solver']['solver']} "
-        f"rtol {run_['solver']['rtol']:g}",
+        f"({summary['direction']} curve), solver {run_['solver']['integration']['solver']}, "
+        f"guide-force tolerance {run_['solver']['guide_force_tol_N']:g} N",
         f"  duration {summary['duration_s']:.3f} s, {summary['num_steps']} solver steps, "
         f"wall time {w0:.2f} s (compile + run)"
         + (f", {w1:.3f} s cached rerun" if w1 is not None else ""),

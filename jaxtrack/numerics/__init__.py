@@ -1,0 +1,1 @@
+"""How the model is computed: the one rollout, its integrators, the matrix functions."""
