@@ -355,12 +355,14 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     repl, batch = NamedSharding(mesh, P()), NamedSharding(mesh, P("batch"))
     dur = jnp.asarray(0.0 if duration is None else duration, float)
     pending = np.ones(n_total, bool)
+    level_skip = np.zeros(n_total, bool)  # failed on the ladder: only the reference is left
     compile_s, run_s, n_chunks, interrupted = 0.0, 0.0, 0, False
     record = []
     t0 = time.perf_counter()
     try:
         for level, (solver, sub) in enumerate(levels):
-            todo = [g[pending[g]] for g in groups]
+            last = level == len(levels) - 1
+            todo = [g[pending[g] & (last | ~level_skip[g])] for g in groups]
             todo = [g for g in todo if g.size]
             if not todo:
                 break
@@ -404,7 +406,11 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                                         <= settings.guide_force_tol
                                         if solver == "exponential" else out["ok"][:k])
                 last = level == len(levels) - 1
+                # a failed run goes straight to the reference; a run over its tolerance climbs
                 take = good | last
+                if solver == "exponential" and not last:
+                    skip = ~out["ok"][:k]
+                    level_skip[mem[skip]] = True
                 sel = mem[take]
                 rows[sel] = out["rows"][:k][take]
                 ok[sel] = out["ok"][:k][take]

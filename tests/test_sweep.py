@@ -23,8 +23,7 @@ from jaxtrack import _sweep
 from jaxtrack._dynamics import Model, vector_field
 
 ROOT = Path(__file__).resolve().parents[1]
-N_SAVE = 61
-STEPS = 2400  # RK4 steps per run: 1.7 ms at 15 m/s on the 60 m track
+N_SAVE = 241  # 0.25 m of track per save interval (the paper run's default: 0.2 m)
 SPEEDS = [15.0, 20.0]
 K_G = [200e3, 240e3]
 
@@ -40,9 +39,8 @@ def track():
 
 
 @pytest.fixture(scope="module")
-def rk4(track):
-    return jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, rk4_steps=STEPS,
-                    progress=False)
+def expo(track):
+    return jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, progress=False)
 
 
 @pytest.fixture(scope="module")
@@ -78,12 +76,13 @@ def test_bad_grid_input_is_a_clear_error(kwargs, match):
         jt.sweep(**kwargs)
 
 
+@pytest.mark.slow
 def test_ties_move_a_field_with_an_axis(track):
     """ties={"l_r": "l_x"}: each run's l_r is its l_x (the same as setting it by hand)."""
     res = jt.sweep(track=track, speeds=20.0, l_x=[1.6, 2.025], ties={"l_r": "l_x"},
-                   n_save=N_SAVE, rk4_steps=STEPS, progress=False)
+                   n_save=N_SAVE, progress=False)
     one = jt.sweep(jt.VehicleParams.paper().replace(l_r=1.6), track, speeds=20.0, l_x=[1.6],
-                   n_save=N_SAVE, rk4_steps=STEPS, progress=False)
+                   n_save=N_SAVE, progress=False)
     assert res.info["n_groups"] == 2 and res.info["ties"] == {"l_r": "l_x"}
     for key in ("peak_yaw_rate_body_rad_s", "peak_guide_force_rear_inner_N"):
         np.testing.assert_allclose(res.summary[key][0, 0], one.summary[key][0, 0], rtol=1e-12)
@@ -104,8 +103,10 @@ def test_bad_arguments():
 
 # -------------------------------------------------------------- equality with simulate
 
-def test_adaptive_sweep_equals_single_simulate_runs(adaptive, track):
-    """Same solver settings: peaks and steady values as jaxtrack.simulate, to 1e-6."""
+def test_sweep_equals_single_simulate_runs(expo, track):
+    """The default (exponential) sweep gives the peaks and steady values of jaxtrack.simulate
+    (the same rollout, tabulated once for the batch instead of per run), to 1e-6."""
+    adaptive = expo
     for i, v in enumerate(SPEEDS):
         for j, k in enumerate(K_G):
             t1 = float(track.length) / v
@@ -118,54 +119,52 @@ def test_adaptive_sweep_equals_single_simulate_runs(adaptive, track):
                 assert a == pytest.approx(q[name]["peak"], rel=1e-6, abs=1e-12), name
                 a = adaptive.summary[f"steady_{name}"][i, j]
                 assert a == pytest.approx(q[name]["steady"], rel=1e-6, abs=1e-12), name
-            # Batched arithmetic differs in the last bits, and the accept/reject pattern of a
-            # stability-limited step controller follows round-off: the step counts differ by
-            # a few per cent (measured: 2385 against 2383, 2073 against 2027), the results not.
-            assert adaptive.summary["num_steps"][i, j] == pytest.approx(int(traj.num_steps),
-                                                                       rel=0.1)
+            assert adaptive.summary["num_steps"][i, j] == int(traj.num_steps)
             assert adaptive.summary["duration_s"][i, j] == pytest.approx(t1, rel=1e-14)
     assert not adaptive.failed.any()
 
 
-def test_rk4_matches_adaptive(rk4, adaptive):
-    """The default fixed-step method agrees with diffrax's adaptive Tsit5 (rtol 1e-8)."""
-    assert rk4.info["method"] == "rk4" and rk4.info["rk4_steps"] >= N_SAVE - 1
+def test_exponential_matches_adaptive(expo, adaptive):
+    """The default exponential integrator agrees with diffrax's adaptive Tsit5 (rtol 1e-8)."""
+    # the exponential ladder meets the default 0.01 N for every member (the short track's
+    # 20 m cant ramp takes 2 substeps at 0.25 m per save interval); none needs the reference
+    assert expo.info["solver"] == "exponential"
+    assert sum(expo.info["members_per_level"][:-1]) == 4
     for key, a in adaptive.summary.items():
         if key.startswith(("peak_", "steady_")) and "yaw_rate" not in key:
             scale = np.max(np.abs(a))  # relative to the quantity's size over the grid
-            assert np.max(np.abs(rk4.summary[key] - a)) <= 1e-6 * scale, key
+            assert np.max(np.abs(expo.summary[key] - a)) <= 1e-6 * scale, key
     # the yaw rate's steady value is ~0 on the arc: compare to its peak
     for key in ("peak_yaw_rate_body_rad_s", "steady_yaw_rate_body_rad_s"):
         scale = np.max(np.abs(adaptive.summary["peak_yaw_rate_body_rad_s"]))
-        assert np.max(np.abs(rk4.summary[key] - adaptive.summary[key])) <= 1e-6 * scale
+        assert np.max(np.abs(expo.summary[key] - adaptive.summary[key])) <= 1e-6 * scale
 
 
 # ------------------------------------------------------------- compile, chunk, shard
 
-def test_new_values_of_the_same_shape_do_not_recompile(rk4, track):
+def test_new_values_of_the_same_shape_do_not_recompile(expo, track):
     before = dict(_sweep.TRACES)
-    res = jt.sweep(track=track, speeds=[16.0, 19.0], K_g=[210e3, 230e3], n_save=N_SAVE,
-                   rk4_steps=STEPS, progress=False)
+    res = jt.sweep(track=track, speeds=[16.0, 19.0], K_g=[210e3, 230e3], n_save=N_SAVE, progress=False)
     assert dict(_sweep.TRACES) == before
     assert res.info["compile_s"] == 0.0
     assert not res.failed.any()
 
 
-def test_chunked_equals_unchunked_and_histories(rk4, track):
-    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, rk4_steps=STEPS,
+def test_chunked_equals_unchunked_and_histories(expo, track):
+    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE,
                    chunk_size=3, histories=True, progress=False)
-    assert res.info["n_chunks"] == 2 and rk4.info["n_chunks"] == 1
-    for key in rk4.summary:
-        np.testing.assert_allclose(res.summary[key], rk4.summary[key], rtol=1e-12, atol=0)
+    assert res.info["n_chunks"] == 2 and expo.info["n_chunks"] == 1
+    for key in expo.summary:
+        np.testing.assert_allclose(res.summary[key], expo.summary[key], rtol=1e-12, atol=0)
     h = res.histories["lat_accel_body_m_s2"]
     assert h.shape == (2, 2, N_SAVE)
     i = np.argmax(np.abs(h), axis=-1)
     np.testing.assert_allclose(np.take_along_axis(h, i[..., None], -1)[..., 0],
-                               rk4.summary["peak_lat_accel_body_m_s2"], rtol=1e-12)
+                               expo.summary["peak_lat_accel_body_m_s2"], rtol=1e-12)
     np.testing.assert_allclose(res.times()[..., -1], res.summary["duration_s"])
 
 
-def test_sharded_over_four_cpu_devices_equals_one_device(rk4, tmp_path):
+def test_sharded_over_four_cpu_devices_equals_one_device(expo, tmp_path):
     script = textwrap.dedent(f"""
         import json, sys
         import numpy as np
@@ -174,8 +173,7 @@ def test_sharded_over_four_cpu_devices_equals_one_device(rk4, tmp_path):
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from test_sweep import short_track
         assert len(jax.devices()) == 4, jax.devices()
-        res = jt.sweep(track=short_track(), speeds={SPEEDS}, K_g={K_G}, n_save={N_SAVE},
-                       rk4_steps={STEPS}, progress=False)
+        res = jt.sweep(track=short_track(), speeds={SPEEDS}, K_g={K_G}, n_save={N_SAVE}, progress=False)
         json.dump({{"devices": res.info["devices"], "chunk": res.info["chunk_size"],
                    "summary": {{k: np.asarray(v, float).tolist()
                                for k, v in res.summary.items()}}}},
@@ -189,7 +187,7 @@ def test_sharded_over_four_cpu_devices_equals_one_device(rk4, tmp_path):
     data = json.loads(out.read_text())
     assert len(data["devices"]) == 4 and data["chunk"] == 4
     for key, v in data["summary"].items():
-        np.testing.assert_allclose(np.asarray(v, float), np.asarray(rk4.summary[key], float),
+        np.testing.assert_allclose(np.asarray(v, float), np.asarray(expo.summary[key], float),
                                    rtol=1e-12, atol=1e-300, err_msg=key)
 
 
@@ -199,8 +197,7 @@ def test_failed_member_is_nan_flagged_and_warned(track):
     """A C.G. height of 1e300 m overflows the cant-rate inertia term in the transition: that
     run becomes non-finite; the sweep goes on, the run is NaN and flagged, the other intact."""
     with pytest.warns(RuntimeWarning, match=r"1 of 2 runs failed.*h_c=1e\+300 m"):
-        res = jt.sweep(track=track, speeds=20.0, h_c=[0.83, 1e300], n_save=N_SAVE,
-                       rk4_steps=STEPS, progress=False)
+        res = jt.sweep(track=track, speeds=20.0, h_c=[0.83, 1e300], n_save=N_SAVE, progress=False)
     assert res.failed.tolist() == [[False, True]]
     for key, v in res.summary.items():
         if key.startswith(("peak_", "steady_")):
@@ -212,9 +209,9 @@ def test_failed_member_is_nan_flagged_and_warned(track):
 def test_adaptive_solver_failure_is_per_member(track):
     """max_steps reached by the slow run only: it alone is flagged (diffrax result code)."""
     # measured steps (accepted + rejected, batched): 40 m/s 2640, 15 m/s 3173, 10 m/s more
-    settings = jt.SolverSettings(max_steps=3000)
+    settings = jt.SolverSettings("tsit5", rtol=1e-8, atol=1e-11, max_steps=3000)
     with pytest.warns(RuntimeWarning, match=r"1 of 2 runs failed.*speed=10 m/s"):
-        res = jt.sweep(track=track, speeds=[10.0, 40.0], n_save=N_SAVE, method="adaptive",
+        res = jt.sweep(track=track, speeds=[10.0, 40.0], n_save=N_SAVE,
                        settings=settings, progress=False)
     assert res.failed.tolist() == [True, False]
     assert np.isnan(res.summary["peak_y_body_m"][0])
@@ -222,66 +219,37 @@ def test_adaptive_solver_failure_is_per_member(track):
 
 
 @pytest.mark.slow
-def test_implicit_solver_sweep_runs_and_agrees(rk4, track):
-    """Kvaerno5 (lineax Newton solves: partitioned by XLA, not shard_map) agrees with RK4."""
-    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, method="adaptive",
-                   settings=jt.SolverSettings("kvaerno5", 1e-7, 1e-9), progress=False)
+def test_implicit_solver_sweep_runs_and_agrees(expo, track):
+    """Kvaerno5 (lineax Newton solves: partitioned by XLA, not shard_map) agrees with the
+    exponential integrator."""
+    res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE,
+                   settings=jt.SolverSettings("kvaerno5", rtol=1e-7, atol=1e-9), progress=False)
     assert not res.failed.any()
     for q in ("peak_guide_force_front_inner_N", "peak_lat_accel_body_m_s2", "peak_y_body_m"):
-        np.testing.assert_allclose(res.summary[q], rk4.summary[q], rtol=1e-4)
+        np.testing.assert_allclose(res.summary[q], expo.summary[q], rtol=1e-4)
 
 
-# ------------------------------------------------------------------ the building blocks
+# ------------------------------------------------------------------ the result
 
-def test_tabulated_track_reproduces_the_vector_field(track):
-    """The tabulated stations are exactly those the model reads (checked at random states)."""
-    veh = jt.VehicleParams.paper()
-    rng = np.random.default_rng(1)
-    L = float(track.length)
-    f = jax.jit(vector_field)
-    for tau in (0.05, 0.3, 0.52, 0.9):
-        tab = _sweep._tabulate_fn()(track, veh, 0.0, L, jnp.asarray(tau))
-        for v in (12.0, 20.0):
-            y = jnp.asarray(rng.normal(size=20) * np.tile([1e-3, 1e-2, 1e-3, 1e-2], 5))
-            t = tau * L / v
-            ref = f(t, y, Model(veh, track, v, 0.0))
-            got = f(t, y, Model(veh, tab, v, 0.0))
-            np.testing.assert_allclose(got, ref, rtol=1e-12, atol=1e-9)
-    # a station that is not tabulated reads NaN, never a wrong value
-    assert np.isnan(tab.inputs(1.234).curvature)
-
-
-def test_step_table_cuts_at_breaks():
-    jumps = np.array([0.1, 0.1004, 0.55])
-    h, tau0 = _sweep.step_table(11, 6, jumps)
-    assert h.shape == tau0.shape == (10, 6)
-    np.testing.assert_allclose(h.sum(axis=1), 0.1, rtol=1e-13)
-    ends = np.concatenate([tau0.ravel(), [1.0]])
-    for j in jumps:
-        assert np.min(np.abs(ends - j)) < 1e-15
-    with pytest.raises(ValueError, match="pieces"):
-        _sweep.step_table(11, 2, np.array([0.01, 0.02, 0.03]))
-
-
-def test_result_save_sel_and_columns(rk4, tmp_path):
-    paths = rk4.save(tmp_path)
+def test_result_save_sel_and_columns(expo, tmp_path):
+    paths = expo.save(tmp_path)
     assert [p.name for p in paths] == ["sweep.csv", "axes.json", "summary.json"]
     cols = jt.read_csv(tmp_path / "sweep.csv")
     assert list(cols)[:3] == ["speed_m_s", "K_g_N_per_m", "failed"]
     assert len(cols["speed_m_s"]) == 4
     np.testing.assert_allclose(cols["peak_lat_accel_body_m_s2"],
-                               rk4.summary["peak_lat_accel_body_m_s2"].ravel(), rtol=1e-9)
+                               expo.summary["peak_lat_accel_body_m_s2"].ravel(), rtol=1e-9)
     np.testing.assert_array_equal(cols["K_g_N_per_m"], np.tile(K_G, 2))
     axes = json.loads((tmp_path / "axes.json").read_text())
     assert axes["order"] == ["speed", "K_g"] and axes["shape"] == [2, 2]
     assert axes["axes"]["K_g"]["unit"] == "N/m" and axes["axes"]["speed"]["unit"] == "m/s"
-    sub = rk4.sel(speed=20.0)
+    sub = expo.sel(speed=20.0)
     assert list(sub.axes) == ["K_g"] and sub.summary["peak_y_body_m"].shape == (2,)
-    assert sub.summary["peak_y_body_m"][1] == rk4.summary["peak_y_body_m"][1, 1]
+    assert sub.summary["peak_y_body_m"][1] == expo.summary["peak_y_body_m"][1, 1]
     with pytest.raises(ValueError, match=r"speed = 13.0 m/s is not on the axis"):
-        rk4.sel(speed=13.0)
+        expo.sel(speed=13.0)
     with pytest.raises(ValueError, match="no axis 'K_gw'"):
-        rk4.sel(K_gw=1.0)
+        expo.sel(K_gw=1.0)
 
 
 def test_cli_value_parsing():
@@ -329,13 +297,13 @@ def test_cli_sweep_writes_results_and_figures(tmp_path, capsys):
     (tmp_path / "short.toml").write_text(SHORT_TRACK_TOML)
     out = tmp_path / "out"
     rc = main(["sweep", "--param", "K_g=200e3:240e3:2", "--speeds", "15,20", "--track",
-               str(tmp_path / "short.toml"), "--n-save", str(N_SAVE), "--rk4-steps",
-               str(STEPS), "--out", str(out), "--no-progress"])
+               str(tmp_path / "short.toml"), "--n-save", str(N_SAVE), "--out", str(out),
+               "--no-progress"])
     assert rc == 0
     for name in ("sweep.csv", "axes.json", "summary.json", "effect_speed.png",
                  "effect_K_g.png"):
         assert (out / name).stat().st_size > 0, name
-    assert "4 runs, method rk4" in capsys.readouterr().out
+    assert "4 runs, solver exponential" in capsys.readouterr().out
     assert main(["sweep", "--param", "K_gg=1", "--out", str(out)]) == 2
     assert "unknown field 'K_gg'" in capsys.readouterr().err
 

@@ -67,12 +67,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "a .json twin is written beside it)")
     p.add_argument("--vehicle", type=Path, metavar="FILE", help="vehicle TOML (default: paper)")
     p.add_argument("--track", type=Path, metavar="FILE", help="track TOML (default: paper)")
-    p.add_argument("--method", default="rk4", choices=["rk4", "adaptive"],
-                   help="integrator (default: rk4, see docs/sweeps.md)")
-    p.add_argument("--rk4-steps", type=int, default=48_000, metavar="N",
-                   help="rk4: steps per run (default: 48000, see docs/sweeps.md)")
-    p.add_argument("--max-step", type=float, metavar="S",
-                   help="rk4: largest step [s] (raises the step count; default: none)")
+    p.add_argument("--solver", default="exponential", metavar="NAME",
+                   help="exponential (default) or an adaptive reference: tsit5, dopri8, "
+                        "kvaerno5, kvaerno3 (see docs/sweeps.md)")
+    p.add_argument("--guide-force-tol", type=float, default=0.01, metavar="N",
+                   help="accepted error of the guide-spring forces [N] (default: 0.01)")
     p.add_argument("--n-save", type=int, default=1201, metavar="N",
                    help="samples per run, at the same fractions of each run (default: 1201)")
     p.add_argument("--duration", type=float, metavar="S",
@@ -96,7 +95,9 @@ def _inputs(args):
 
 
 def _options(args) -> dict[str, Any]:
-    return dict(method=args.method, rk4_steps=args.rk4_steps, max_step=args.max_step,
+    import jaxtrack as jt
+
+    return dict(settings=jt.SolverSettings(args.solver, args.guide_force_tol),
                 n_save=args.n_save,
                 duration=args.duration, chunk_size=args.chunk_size,
                 progress=not args.no_progress)
@@ -139,7 +140,8 @@ def format_table(res) -> str:
             ("peak_guide_force_front_inner_N", "F front in N", 1.0),
             ("peak_guide_force_rear_inner_N", "F rear in N", 1.0)]
     info = res.info
-    lines = [f"jaxtrack sweep: {res.failed.size} runs, method {info['method']}, "
+    lines = [f"jaxtrack sweep: {res.failed.size} runs, solver {info['solver']} "
+             f"(guide-force tolerance {info['guide_force_tol_N']:g} N), "
              f"{info['n_chunks']} chunk(s) of {info['chunk_size']} on {len(info['devices'])} "
              f"device(s); compile {info['compile_s']:.1f} s, run {info['run_s']:.2f} s, "
              f"total {info['total_s']:.1f} s"]
@@ -256,8 +258,10 @@ def run_paper_study(args: argparse.Namespace) -> int:
                        theta0, radius, need, cant_m)
     numbers["timings_s"] = timings
     numbers["figures"] = figures
-    numbers["settings"] = {k: v for k, v in opts.items() if k != "progress"}
-    numbers["sweep_info"] = {k: {i: r.info[i] for i in ("method", "rk4_steps", "n_save",
+    numbers["settings"] = {k: v for k, v in opts.items() if k not in ("progress", "settings")}
+    numbers["settings"]["solver"] = opts["settings"].solver
+    numbers["settings"]["guide_force_tol_N"] = opts["settings"].guide_force_tol
+    numbers["sweep_info"] = {k: {i: r.info[i] for i in ("solver", "levels", "n_save",
                                                         "chunk_size", "devices", "compile_s",
                                                         "run_s")}
                              for k, r in results.items()}
@@ -361,8 +365,8 @@ def render_report(n: dict[str, Any], out: Path) -> str:
         "arc with 90 mm cant, 3.00 deg). Every run goes from rest on the straight to the end "
         "of the arc; peaks are the signed values of largest magnitude over the run, steady "
         "values the mean over its last 10 % (on the arc). Integrator: "
-        f"`{n['settings']['method']}` (docs/sweeps.md), {n['settings']['rk4_steps']} steps "
-        f"per run, {n['settings']['n_save']} samples per run.",
+        f"`{n['settings']['solver']}` (docs/sweeps.md), guide forces to "
+        f"{n['settings']['guide_force_tol_N']:g} N, {n['settings']['n_save']} samples per run.",
         "",
         "## Figure 4: guide-spring stiffness (v = 20 m/s)",
         "",

@@ -280,7 +280,8 @@ def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings
     """:func:`rollout` held to ``settings.guide_force_tol`` (eager: decides on values).
 
     The exponential integrator with 1, 2, 4, ... substeps until a successful run's error
-    estimate is within the tolerance; else the adaptive reference (``settings.reference()``).
+    estimate (times ``SAFETY``) is within the tolerance; a failed run, or the top of the ladder,
+    hands over to the adaptive reference (``settings.reference()``).
     Returns the rollout and a record of the attempts (substeps, estimate, ok) and the choice.
     """
     settings = settings or SolverSettings()
@@ -293,6 +294,8 @@ def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings
                           "nonlinear_steps": int(r.nonlinear_steps)})
             if ok and SAFETY * est <= settings.guide_force_tol:
                 return r, {"solver": "exponential", "substeps": sub, "attempts": tried}
+            if not ok:  # a failed run (non-finite state, stiffer than the squaring budget)
+                break  # goes to the adaptive reference, which names its failure
     ref = settings.reference()
     r = _rollout_jit(model, t1, n_save, ref, observe=observe, y0=y0)
     return r, {"solver": ref.solver, "substeps": None, "attempts": tried,
