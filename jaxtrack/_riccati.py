@@ -1,6 +1,14 @@
 """Continuous algebraic Riccati equation (CARE) and LQR in pure JAX, with implicit derivatives.
 
-Solves $A^\\top P + P A - P G P + Q = 0$, $G = B R^{-1} B^\\top$, for the stabilising $P$.
+Solves $A^\\top P + P A - P G P + Q = 0$, $G = B R^{-1} B^\\top$, for the stabilising $P$
+(the one that makes $A - GP$ Hurwitz). Q may be any symmetric matrix, indefinite included: as
+$G \\succeq 0$, a stabilising solution exists, and is then unique, iff (A, B) is stabilisable
+and $H$ below has no eigenvalue on the imaginary axis (Zhou, Doyle & Glover, *Robust and Optimal
+Control*, 1996, Thm. 13.7; conversely, a stabilising P makes $H$ similar to
+$[[A - GP, -G], [0, -(A - GP)^\\top]]$). The sign function and the Newton–Kleinman steps need
+only that. A positive semi-definite Q is what makes $x^\\top P x$ an LQR cost, so `lqr`, not
+`care`, requires it.
+
 This project's normal case is badly scaled: $R = 10^{-10} I$ and $B$ entries
 $10^{-4}..4\\cdot10^{-2}$ make $G$ reach $\\sim 10^7$ against $Q \\sim 1$, and positions and
 velocities of the 160 rad/s guide modes differ by two orders of magnitude. Hence:
@@ -215,23 +223,29 @@ def _check_shapes(A, B, Q, R) -> None:
         raise RiccatiError(f"R must have shape (m, m) = ({m}, {m}); got {R.shape}")
 
 
-def _check_values(A, B, Q, R) -> None:
-    """Eager checks of NumPy values."""
+def _check_values(A, B, Q, R, q_psd: bool) -> None:
+    """Eager checks of NumPy values; Q positive semi-definite only if `q_psd` (`lqr`)."""
     for name, x in zip("ABQR", (A, B, Q, R), strict=True):
         if not np.all(np.isfinite(x)):
             raise RiccatiError(f"{name} has non-finite entries (NaN or inf)")
-    for name, x, semi in (("Q", Q, True), ("R", R, False)):
+    for name, x in (("Q", Q), ("R", R)):
         asym = np.linalg.norm(x - x.T) / max(np.linalg.norm(x), np.finfo(float).tiny)
         if asym > _SYM_RTOL:
             raise RiccatiError(
                 f"{name} must be symmetric; ||{name} - {name}^T||/||{name}|| = {asym:.3g}"
             )
+        if name == "Q" and not q_psd:
+            continue
         w = np.linalg.eigvalsh(x + x.T) / 2
-        floor = (-_SYM_RTOL if semi else len(w) * np.finfo(float).eps) * np.max(np.abs(w))
-        if not (w[0] >= floor if semi else w[0] > floor):
+        wmax = np.max(np.abs(w))
+        if name == "Q" and not w[0] >= -_SYM_RTOL * wmax:
             raise RiccatiError(
-                f"{name} must be positive {'semi-' if semi else ''}definite; its eigenvalues "
-                f"span [{w[0]:.3g}, {w[-1]:.3g}]"
+                f"Q must be positive semi-definite for LQR design (lqr; care accepts any "
+                f"symmetric Q); its eigenvalues span [{w[0]:.3g}, {w[-1]:.3g}]"
+            )
+        if name == "R" and not w[0] > len(w) * np.finfo(float).eps * wmax:
+            raise RiccatiError(
+                f"R must be positive definite; its eigenvalues span [{w[0]:.3g}, {w[-1]:.3g}]"
             )
 
 
@@ -256,13 +270,29 @@ def _raise_failure(A, B, Q, R, rel, hurwitz, t) -> None:
     if gap < _IMAG_TOL:
         raise RiccatiError(
             f"the Hamiltonian matrix has eigenvalues on (or numerically at) the imaginary axis "
-            f"(min |Re| / max |lambda| = {gap:.2g}): no stabilising solution exists, typically "
-            f"a mode of A on the imaginary axis that Q does not see (not detectable)"
+            f"(min |Re| / max |lambda| = {gap:.2g}): no stabilising solution exists (for a PSD Q "
+            f"typically a mode of A on the imaginary axis that Q does not see: not detectable)"
         )
     raise RiccatiError(
         f"the CARE solve failed: relative residual {rel:.3g} (limit {RESIDUAL_TOL:g}), closed "
         f"loop {'Hurwitz' if hurwitz else 'not Hurwitz'}; the problem is too ill-conditioned"
     )
+
+
+def _checked_care(A, B, Q, R, q_psd: bool) -> jax.Array:
+    """`care`, with Q also required positive semi-definite if `q_psd`."""
+    A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
+    _check_shapes(A, B, Q, R)
+    if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
+        return _care(A, B, _sym(Q), _sym(R))[0]
+    _check_values(*(np.asarray(x) for x in (A, B, Q, R)), q_psd)
+    Q, R = _sym(Q), _sym(R)
+    P, rel, hurwitz, t = _solve(A, B, Q, R)
+    if not (hurwitz and rel <= RESIDUAL_TOL and np.all(np.isfinite(P))):
+        _raise_failure(
+            *(np.asarray(x) for x in (A, B, Q, R)), float(rel), bool(hurwitz), np.asarray(t)
+        )
+    return P
 
 
 def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
@@ -273,6 +303,10 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
     arguments by implicit differentiation (one $n^2 \\times n^2$ Lyapunov solve). Q and R enter
     through their symmetric parts, so their derivatives are symmetric.
 
+    Any symmetric Q is accepted, indefinite ones included: the stabilising solution exists iff
+    (A, B) is stabilisable and the Hamiltonian has no imaginary-axis eigenvalue (module
+    docstring); P is then symmetric but, for an indefinite Q, not necessarily PSD.
+
     Never a silently wrong P: an eager call raises on any failure; under `jit`/`vmap` a failed
     solve (non-finite P, relative residual above `RESIDUAL_TOL`, closed loop not Hurwitz)
     returns P filled with NaN. `care_diagnostics` gives the residual and closed-loop abscissa.
@@ -280,7 +314,7 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
     Args:
         A: state matrix, shape (n, n).
         B: input matrix, shape (n, m).
-        Q: state weight, symmetric positive semi-definite, shape (n, n).
+        Q: state weight, symmetric (to a relative 1e-10), of any inertia, shape (n, n).
         R: input weight, symmetric positive definite, shape (m, m).
 
     Returns:
@@ -288,28 +322,22 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
 
     Raises:
         RiccatiError: a `ValueError`; for wrong shapes always, and in an eager call also for
-            non-finite entries, Q not symmetric PSD, R not symmetric PD, (A, B) not
+            non-finite entries, Q not symmetric, R not symmetric positive definite, (A, B) not
             stabilisable, Hamiltonian eigenvalues on the imaginary axis, or a solve with
             relative residual above `RESIDUAL_TOL` or a closed loop that is not Hurwitz.
     """
-    A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
-    _check_shapes(A, B, Q, R)
-    if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
-        return _care(A, B, _sym(Q), _sym(R))[0]
-    _check_values(*(np.asarray(x) for x in (A, B, Q, R)))
-    Q, R = _sym(Q), _sym(R)
-    P, rel, hurwitz, t = _solve(A, B, Q, R)
-    if not (hurwitz and rel <= RESIDUAL_TOL and np.all(np.isfinite(P))):
-        _raise_failure(
-            *(np.asarray(x) for x in (A, B, Q, R)), float(rel), bool(hurwitz), np.asarray(t)
-        )
-    return P
+    return _checked_care(A, B, Q, R, q_psd=False)
 
 
 def lqr(
     A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Continuous-time LQR, like python-control's `lqr` (without the cross weight N).
+
+    Unlike `care`, requires Q positive semi-definite (eigenvalues >= -1e-10 times the largest
+    in magnitude): in the cost $\\int x^\\top Q x + u^\\top R u\\,dt$ a negative direction of Q
+    rewards deviation, which in a design is almost always a mistake in the weights. The
+    stabilising solution may exist all the same; `care` computes it.
 
     Args:
         A: state matrix, shape (n, n).
@@ -324,9 +352,9 @@ def lqr(
         LAPACK on the host) but not on TPU. Under `jit`/`vmap` a failed solve makes all NaN.
 
     Raises:
-        RiccatiError: as `care`.
+        RiccatiError: as `care`, and in an eager call also for Q not positive semi-definite.
     """
-    P = care(A, B, Q, R)
+    P = _checked_care(A, B, Q, R, q_psd=True)
     A, B, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, R))
     K = jnp.linalg.solve(_sym(R), B.T @ P)
     return K, P, jnp.linalg.eigvals(A - B @ K)

@@ -1,5 +1,7 @@
 """Tests of jaxtrack._riccati: SciPy reference, derivatives, batching and failure discipline."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -344,7 +346,6 @@ def test_no_stabilising_solution(system, match):
 A2, B2, Q2, R2 = _random_system(9, 2, 2)
 BAD_INPUTS = {
     "Q not symmetric": ((A2, B2, np.array([[1.0, 0.5], [0.0, 1.0]]), R2), r"Q must be symmetric"),
-    "Q indefinite": ((A2, B2, np.diag([1.0, -1.0]), R2), r"Q must be positive semi-definite"),
     "R not symmetric": ((A2, B2, Q2, np.array([[1.0, 0.5], [0.0, 1.0]])), r"R must be symmetric"),
     "R singular": ((A2, B2, Q2, np.diag([1.0, 0.0])), r"R must be positive definite"),
     "R negative": ((A2, B2, Q2, -np.eye(2)), r"R must be positive definite"),
@@ -389,3 +390,223 @@ def test_second_derivatives_stay_implicit():
         [(grad(A + h * E) - grad(A - h * E)) / (2 * h) for E in np.eye(4).reshape(4, 2, 2)], axis=-1
     ).reshape(2, 2, 2, 2)
     assert _rel_diff(np.asarray(hessian), fd) < 1e-7
+
+
+# ---------------------------------------------------------------------------------------------
+# CAREX: the benchmark collection for the continuous-time algebraic Riccati equation, J. Abels
+# and P. Benner, "CAREX - a collection of benchmark examples for continuous-time algebraic
+# Riccati equations (version 2.0)", SLICOT Working Note 1999-14 (first version: P. Benner,
+# A. J. Laub, V. Mehrmann, TU Chemnitz-Zwickau report SPC 95_23, 1995), default parameters, as
+# SciPy's own test-suite uses it (scipy/linalg/tests/test_solvers.py, TestSolveContinuousAre).
+# The small examples are transcribed; #6, #15, #18, #19 and #20 are read from the .npz files
+# SciPy's tests read. SciPy marks #7, #12, #17, #19 and #20 as known failures of its absolute
+# residual test ("Bad residual accuracy"); of those only #20 has no solution here.
+
+
+def _carex_small(k: int):
+    """Example k (1..17, not 6 or 15) as (A, B, Q, R), float64."""
+    if k == 1:
+        A, B, Q, R = [[0, 1], [0, 0]], [[0], [1]], np.diag([1.0, 2.0]), 1
+    elif k == 2:
+        A, B, Q, R = [[4, 3], [-4.5, -3.5]], [[1], [-1]], [[9, 6], [6, 4]], 1
+    elif k == 3:  # Q indefinite (smallest eigenvalue -5e-4: the data are rounded)
+        A = [
+            [0, 1, 0, 0],
+            [0, -1.89, 0.39, -5.53],
+            [0, -0.034, -2.98, 2.43],
+            [0.034, -0.0011, -0.99, -0.21],
+        ]
+        B = [[0, 0], [0.36, -1.6], [-0.95, -0.032], [0.03, 0]]
+        Q = [
+            [2.313, 2.727, 0.688, 0.023],
+            [2.727, 4.271, 1.148, 0.323],
+            [0.688, 1.148, 0.313, 0.102],
+            [0.023, 0.323, 0.102, 0.083],
+        ]
+        R = np.eye(2)
+    elif k == 4:  # Q indefinite (eigenvalues -0.137 .. 1.24)
+        main = [-0.991, -1.051, -1.118, -1.548, -1.64, -1.721, -1.823, -1.943]
+        sup = [0.529, 0.596, 0.596, 0.718, 0.799, 0.901, 1.021]
+        A = np.diag(main) + np.diag(sup, 1) + np.diag([0.522] * 3 + [0.922] * 4, -1)
+        B = (
+            1e-3
+            * np.array(
+                [
+                    [3.84, 4.00, 37.60, 3.08, 2.36, 2.88, 3.08, 3.00],
+                    [-2.88, -3.04, -2.80, -2.32, -3.32, -3.82, -4.12, -3.96],
+                ]
+            ).T
+        )
+        Q = np.eye(8) * [1, 1, 1, 1, 0.1, 0.1, 0.1, 0.1]
+        for i, j, v in ((0, 4, 0.5), (0, 7, 0.1), (1, 4, 0.1), (2, 5, 0.5)):
+            Q[i, j] = Q[j, i] = v
+        R = np.eye(2)
+    elif k == 5:
+        A = np.zeros((9, 9))
+        A[:5, [0, 1, 2, 3, 4, 8]] = [
+            [-4.019, 5.120, 0, 0, -2.082, 0.870],
+            [-0.346, 0.986, 0, 0, -2.340, 0.970],
+            [-7.909, 15.407, -4.069, 0, -6.450, 2.680],
+            [-21.816, 35.606, -0.339, -3.870, -17.800, 7.390],
+            [-60.196, 98.188, -7.907, 0.340, -53.008, 20.400],
+        ]
+        A[5, [4, 5, 7]] = [94.0, -147.2, 53.2]
+        A[6, [5, 6]] = [94.0, -147.2]
+        A[7, [5, 7]] = [12.8, -31.6]
+        A[8, [4, 7, 8]] = [12.8, 18.8, -31.6]
+        B = np.zeros((9, 3))
+        B[:5] = [
+            [0.010, -0.011, -0.151],
+            [0.003, -0.021, 0],
+            [0.009, -0.059, 0],
+            [0.024, -0.162, 0],
+            [0.068, -0.445, 0],
+        ]
+        Q, R = np.eye(9), np.eye(3)
+    elif k == 7:
+        A, B, Q, R = np.diag([1.0, -2.0]), [[1e-6], [0]], np.ones((2, 2)), 1
+    elif k == 8:
+        A, B = np.diag([-0.1, -0.02]), [[0.1, 0], [0.001, 0.01]]
+        Q, R = [[100, 1000], [1000, 10000]], np.ones((2, 2)) + np.diag([1e-6, 0])
+    elif k == 9:
+        A, B, Q, R = [[0, 1e6], [0, 0]], [[0], [1]], np.eye(2), 1
+    elif k == 10:
+        A, B, Q, R = [[1.0000001, 1], [1, 1.0000001]], np.eye(2), np.eye(2), np.eye(2)
+    elif k == 11:  # Q indefinite; see test_carex11_has_no_stabilising_solution
+        A, B, Q, R = [[3, 1], [4, 2]], [[1], [1]], [[-11, -5], [-5, -2]], 1
+    elif k == 12:
+        V = np.array([[1.0, -2, -2], [-2, 1, -2], [-2, -2, 1]])
+        A = np.array([[7e6, 2e6, 0], [2e6, 6e6, -2e6], [0, -2e6, 5e6]]) / 3
+        B, Q, R = np.eye(3), V @ np.diag([1e-6, 1, 1e6]) @ V / 9, 1e6 * np.eye(3)
+    elif k == 13:
+        A = [[0, 0.4, 0, 0], [0, 0, 0.345, 0], [0, -0.524e6, -0.465e6, 0.262e6], [0, 0, 0, -1e6]]
+        B, Q, R = [[0], [0], [0], [1e6]], np.diag([1.0, 0, 1, 0]), 1
+    elif k == 14:
+        A = sl.block_diag([[-1e-6, 1], [-1, -1e-6]], [[1e-6, 1], [-1, 1e-6]])
+        B, Q, R = np.ones((4, 1)), np.ones((4, 4)), 1
+    elif k == 16:  # the second difference on a ring of 64
+        A = -2 * np.eye(64) + np.eye(64, k=1) + np.eye(64, k=-1)
+        A[0, -1] = A[-1, 0] = 1
+        B = Q = R = np.eye(64)
+    elif k == 17:  # a chain of 21 integrators, input at the end, the first state weighted
+        A, B, Q, R = np.eye(21, k=1), np.eye(21)[:, -1:], np.diag(np.eye(21)[0]), 1
+    else:
+        raise ValueError(f"CAREX example {k} is not transcribed")
+    return tuple(np.atleast_2d(np.asarray(x, dtype=float)) for x in (A, B, Q, R))
+
+
+_CAREX_FILES = (6, 15, 18, 19, 20)
+
+
+def _carex(k: int):
+    """CAREX example k, 1..20, as (A, B, Q, R)."""
+    if k not in _CAREX_FILES:
+        return _carex_small(k)
+    path = Path(sl.__file__).parent / "tests" / "data" / f"carex_{k}_data.npz"
+    if not path.exists():
+        pytest.skip(f"{path} (SciPy's test data) is not installed")
+    with np.load(path) as data:
+        return tuple(np.atleast_2d(np.asarray(data[x], dtype=float)) for x in "ABQR")
+
+
+def _closed_loop(A, B, R, P):
+    F = np.linalg.solve(np.linalg.cholesky(R), B.T).T
+    return A - F @ (F.T @ P)
+
+
+def _residual_and_scale(A, B, Q, R, P):
+    """||R(P)||_F and the denominator of `_rel_residual`."""
+    F = np.linalg.solve(np.linalg.cholesky(R), B.T).T
+    Y = F.T @ P
+    res = A.T @ P + P @ A - Y.T @ Y + Q
+    scale = 2 * np.linalg.norm(A.T @ P) + np.linalg.norm(Y.T @ Y) + np.linalg.norm(Q)
+    return np.linalg.norm(res), scale
+
+
+def _lyapunov_inverse_norm(Ac, iters=30):
+    """||L^-1||_2, L(X) = Ac^T X + X Ac, by power iteration on L^-* L^-1 (L*(Y) = Ac Y + Y Ac^T)
+    with SciPy's Bartels-Stewart solver."""
+    Z = np.random.default_rng(0).standard_normal(Ac.shape)
+    Z = Z + Z.T
+    for _ in range(iters):
+        X = sl.solve_continuous_lyapunov(Ac.T, Z / np.linalg.norm(Z))
+        Z = sl.solve_continuous_lyapunov(Ac, X)
+    return np.linalg.norm(X)
+
+
+def _distance_bound(A, B, Q, R, P, P_other):
+    """First-order bound on ||P - P_other||_F from the two residuals (each plus its rounding
+    error, eps times its scale): P - P_other ~ L^-1(R(P_other) - R(P)), L the Lyapunov operator
+    of the closed loop of P."""
+    eps = np.finfo(float).eps
+    size = sum(
+        r + eps * scale for r, scale in (_residual_and_scale(A, B, Q, R, X) for X in (P, P_other))
+    )
+    return _lyapunov_inverse_norm(_closed_loop(A, B, R, P)) * size
+
+
+# Slow (compilation per shape, and the Kronecker solves at n = 64, 100): on 2 shared cores n =
+# 30, 39, 64, 21, 100, 60 took 2, 2, 11, 4, 120 and 9 s.
+_CAREX_SLOW = (6, 15, 16, 17, 18, 19)
+_CAREX_SOLVED = [k for k in range(1, 20) if k not in (11, *_CAREX_SLOW)] + [
+    pytest.param(k, marks=pytest.mark.slow) for k in _CAREX_SLOW
+]
+
+
+@pytest.mark.parametrize("k", _CAREX_SOLVED)
+def test_carex_solved_at_least_as_well_as_scipy(k):
+    # Every example with a stabilising solution, the indefinite-Q #3 and #4 included: residual
+    # no larger than SciPy's (twice it, or eps), closed loop Hurwitz, and P within twice the
+    # first-order distance the two residuals allow from SciPy's P (on #14, whose closed loop
+    # has eigenvalues at -5e-13, that distance is 4e-4 relative: the problem, not a solver).
+    A, B, Q, R = _carex(k)
+    P = np.asarray(care(A, B, Q, R))
+    P_scipy = sl.solve_continuous_are(A, B, Q, R)
+    res, res_scipy = _rel_residual(A, B, Q, R, P), _rel_residual(A, B, Q, R, P_scipy)
+    np.testing.assert_array_equal(P, P.T)
+    assert res <= 2 * max(res_scipy, np.finfo(float).eps), (res, res_scipy)
+    assert np.max(np.linalg.eigvals(_closed_loop(A, B, R, P)).real) < 0
+    assert np.linalg.norm(P - P_scipy) <= 2 * _distance_bound(A, B, Q, R, P, P_scipy)
+
+
+def test_carex11_has_no_stabilising_solution():
+    # CAREX #11 (Q indefinite) is flagged, not solved: X = [[2, 1], [1, 1]] solves it exactly and
+    # its closed loop A - B B^T X = [[0, -1], [1, 0]] has eigenvalues +-i, so the Hamiltonian,
+    # similar to [[A - GX, -G], [0, -(A - GX)^T]], has +-i (twice: its characteristic
+    # polynomial is (s^2 + 1)^2) and no stabilising solution exists. SciPy returns
+    # X + 4e-8 I, whose closed loop eigenvalues -4e-8 +- i are the rounding of +-i.
+    A, B, Q, R = _carex(11)
+    X = np.array([[2.0, 1.0], [1.0, 1.0]])
+    np.testing.assert_array_equal(A.T @ X + X @ A - X @ B @ B.T @ X + Q, np.zeros((2, 2)))
+    np.testing.assert_array_equal(A - B @ B.T @ X, [[0.0, -1.0], [1.0, 0.0]])
+    with pytest.raises(RiccatiError, match="imaginary axis"):
+        care(A, B, Q, R)
+    assert np.all(np.isnan(jax.jit(care)(A, B, Q, R)))
+
+
+def test_lqr_refuses_indefinite_q():
+    # An indefinite Q that care solves (double integrator, Q = diag(1, -0.5): the Hamiltonian's
+    # s^2 = (-0.5 +- sqrt(0.25 - 4)) / 2 are not real, so no s is imaginary); lqr refuses it,
+    # naming Q.
+    A, B, Q, R = (
+        np.array([[0.0, 1.0], [0.0, 0.0]]),
+        np.array([[0.0], [1.0]]),
+        np.diag([1.0, -0.5]),
+        np.eye(1),
+    )
+    P = np.asarray(care(A, B, Q, R))
+    assert np.max(np.linalg.eigvals(_closed_loop(A, B, R, P)).real) < 0
+    with pytest.raises(
+        RiccatiError,
+        match=r"Q must be positive semi-definite for LQR design \(lqr; care accepts any "
+        r"symmetric Q\); its eigenvalues span \[-0\.5, 1\]",
+    ):
+        lqr(A, B, Q, R)
+
+
+def test_gradients_indefinite_q():
+    # The implicit derivative holds for any symmetric Q (CAREX #3: same shapes as random4).
+    args = [jnp.asarray(x) for x in _carex(3)]
+    for arg, (err_fd, err_fwd) in _check_gradients(args, seed=0).items():
+        assert err_fd < 1e-6, (arg, err_fd)
+        assert err_fwd < 1e-10, (arg, err_fwd)
