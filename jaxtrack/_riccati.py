@@ -39,9 +39,12 @@ $dG = dB R^{-1} B^\\top + B R^{-1} dB^\\top - B R^{-1} dR R^{-1} B^\\top$,   (*)
 solved with `jnp.linalg.solve` on the Kronecker system, which JAX transposes, so forward and
 reverse mode work and no iteration is differentiated.
 
-Failure discipline, never a silently wrong P: shape errors always raise; an eager call raises
-`RiccatiError` naming the argument and the problem; under `jit`/`vmap` a failed solve returns P
-filled with NaN (one bad system in a batch does not stop the others).
+Failure discipline, never a silently wrong P: shape errors always raise; the value checks
+(finite entries, Q and R symmetric, R positive definite, and for `lqr` Q positive
+semi-definite) are one function, which an eager call evaluates to raise `RiccatiError` naming
+the argument and the problem, and which under `jit`/`vmap` runs on the traced values: there an
+invalid input, like a failed solve, returns P filled with NaN, so one bad system in a batch
+does not stop the others (an `equinox.error_if` halt would stop them).
 """
 
 from typing import NamedTuple
@@ -55,8 +58,8 @@ RESIDUAL_TOL = 1e-8
 """Largest relative residual (see `care_diagnostics`) of a P that `care` returns."""
 
 _SIGN_MAXITER, _SIGN_TOL, _NEWTON_MAXITER, _BALANCE_SWEEPS = 100, 1e-12, 12, 12
-# Eager checks: symmetry and PSD relative to the norm; after a failed solve, the PBH rank test
-# and the imaginary-axis test use loose tolerances, because they only name the cause.
+# Input checks: symmetry and definiteness relative to the norm; after a failed solve, the PBH
+# rank test and the imaginary-axis test use loose tolerances, because they only name the cause.
 _SYM_RTOL, _PBH_TOL, _IMAG_TOL = 1e-10, 1e-8, 1e-6
 
 
@@ -176,8 +179,11 @@ def _newton(A, F, Q, P):
 
 @jax.jit
 def _solve(A, B, Q, R):
-    """Unchecked solve: P, its relative residual, whether A_c is Hurwitz, the state scaling t."""
+    """Unchecked solve: P, its relative residual, whether A_c is Hurwitz, the state scaling t.
+    Q and R enter through their symmetric parts (the symmetrisation is exact on symmetric ones,
+    and here rather than eagerly in `care`, so that a new shape compiles one program)."""
     n = A.shape[0]
+    Q, R = _sym(Q), _sym(R)
     F = _gain_factor(B, R)
     t = _balance(A, F @ F.T, Q)
     As, Fs, Qs = A * t / t[:, None], F / t[:, None], Q * t[:, None] * t
@@ -189,17 +195,18 @@ def _solve(A, B, Q, R):
 
 
 @jax.custom_jvp
-def _care(A, B, Q, R):
-    """P, NaN where the solve failed, and the scaling t (piecewise constant: zero derivative)."""
+def _care(A, B, Q, R, valid):
+    """P, NaN where the inputs are not `valid` or the solve failed, and the scaling t (piecewise
+    constant: zero derivative). NaN P makes the derivatives NaN too."""
     P, rel, hurwitz, t = _solve(A, B, Q, R)
-    ok = hurwitz & (rel <= RESIDUAL_TOL) & jnp.all(jnp.isfinite(P))
+    ok = valid & hurwitz & (rel <= RESIDUAL_TOL) & jnp.all(jnp.isfinite(P))
     return jnp.where(ok, P, jnp.nan), t
 
 
 @_care.defjvp
 def _care_jvp(primals, tangents):
-    (A, B, Q, R), (dA, dB, dQ, dR) = primals, tangents
-    P, t = _care(A, B, Q, R)  # through _care, so that higher derivatives stay implicit too
+    (A, B, Q, R, valid), (dA, dB, dQ, dR, _) = primals, tangents
+    P, t = _care(A, B, Q, R, valid)  # through _care, so higher derivatives stay implicit too
     K = jnp.linalg.solve(R, B.T @ P)
     # Eq. (*) with P dG P expanded through K = R^-1 B^T P, solved in the balanced coordinates.
     PdBK = P @ dB @ K
@@ -223,30 +230,67 @@ def _check_shapes(A, B, Q, R) -> None:
         raise RiccatiError(f"R must have shape (m, m) = ({m}, {m}); got {R.shape}")
 
 
-def _check_values(A, B, Q, R, q_psd: bool) -> None:
-    """Eager checks of NumPy values; Q positive semi-definite only if `q_psd` (`lqr`)."""
-    for name, x in zip("ABQR", (A, B, Q, R), strict=True):
-        if not np.all(np.isfinite(x)):
-            raise RiccatiError(f"{name} has non-finite entries (NaN or inf)")
-    for name, x in (("Q", Q), ("R", R)):
-        asym = np.linalg.norm(x - x.T) / max(np.linalg.norm(x), np.finfo(float).tiny)
-        if asym > _SYM_RTOL:
-            raise RiccatiError(
-                f"{name} must be symmetric; ||{name} - {name}^T||/||{name}|| = {asym:.3g}"
+def _input_stats(A, B, Q, R):
+    """What the value checks look at: whether A, B, Q, R are finite, the relative asymmetry of
+    Q and R, and the eigenvalues of their symmetric parts (of zeros where not finite)."""
+    A, B, Q, R = (jax.lax.stop_gradient(x) for x in (A, B, Q, R))
+    finite = jnp.stack([jnp.all(jnp.isfinite(x)) for x in (A, B, Q, R)])
+    asym, eigs = [], []
+    for x in (Q, R):
+        x = jnp.where(jnp.isfinite(x), x, 0.0)
+        norm = jnp.maximum(jnp.linalg.norm(x), np.finfo(float).tiny)
+        asym.append(jnp.linalg.norm(x - x.T) / norm)
+        eigs.append(jnp.linalg.eigvalsh(_sym(x)))
+    return finite, jnp.stack(asym), *eigs
+
+
+_input_stats_jit = jax.jit(_input_stats)
+
+
+def _input_checks(stats, q_psd: bool) -> list:
+    """The value checks, in the order an eager call reports them, for eager and traced calls.
+
+    Args:
+        stats: `_input_stats`, NumPy values (eager) or JAX arrays (traced).
+        q_psd: also require Q positive semi-definite (`lqr`).
+
+    Returns:
+        A list of (passed, message): `passed` a boolean scalar, `message()` the error text,
+        to be called only on concrete values.
+    """
+    finite, asym, wQ, wR = stats
+    checks = [
+        (finite[k], lambda name=name: f"{name} has non-finite entries (NaN or inf)")
+        for k, name in enumerate("ABQR")
+    ]
+    for k, name, w in ((0, "Q", wQ), (1, "R", wR)):
+        checks.append(
+            (
+                asym[k] <= _SYM_RTOL,
+                lambda name=name, a=asym[k]: (
+                    f"{name} must be symmetric; ||{name} - {name}^T||/||{name}|| = {float(a):.3g}"
+                ),
             )
+        )
         if name == "Q" and not q_psd:
             continue
-        w = np.linalg.eigvalsh(x + x.T) / 2
-        wmax = np.max(np.abs(w))
-        if name == "Q" and not w[0] >= -_SYM_RTOL * wmax:
-            raise RiccatiError(
-                f"Q must be positive semi-definite for LQR design (lqr; care accepts any "
-                f"symmetric Q); its eigenvalues span [{w[0]:.3g}, {w[-1]:.3g}]"
+        wmax = abs(w).max()  # NumPy (eager) or JAX (traced) alike
+        if name == "Q":
+            passed = w[0] >= -_SYM_RTOL * wmax
+            what = "Q must be positive semi-definite for LQR design (lqr; care accepts any "
+            what += "symmetric Q)"
+        else:
+            passed = w[0] > len(w) * np.finfo(float).eps * wmax
+            what = "R must be positive definite"
+        checks.append(
+            (
+                passed,
+                lambda what=what, w=w: (
+                    f"{what}; its eigenvalues span [{float(w[0]):.3g}, {float(w[-1]):.3g}]"
+                ),
             )
-        if name == "R" and not w[0] > len(w) * np.finfo(float).eps * wmax:
-            raise RiccatiError(
-                f"R must be positive definite; its eigenvalues span [{w[0]:.3g}, {w[-1]:.3g}]"
-            )
+        )
+    return checks
 
 
 def _raise_failure(A, B, Q, R, rel, hurwitz, t) -> None:
@@ -284,14 +328,16 @@ def _checked_care(A, B, Q, R, q_psd: bool) -> jax.Array:
     A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
     _check_shapes(A, B, Q, R)
     if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
-        return _care(A, B, _sym(Q), _sym(R))[0]
-    _check_values(*(np.asarray(x) for x in (A, B, Q, R)), q_psd)
-    Q, R = _sym(Q), _sym(R)
+        checks = _input_checks(_input_stats(A, B, Q, R), q_psd)
+        valid = jnp.all(jnp.stack([passed for passed, _ in checks]))
+        return _care(A, B, _sym(Q), _sym(R), valid)[0]
+    for passed, message in _input_checks(jax.device_get(_input_stats_jit(A, B, Q, R)), q_psd):
+        if not passed:
+            raise RiccatiError(message())
     P, rel, hurwitz, t = _solve(A, B, Q, R)
     if not (hurwitz and rel <= RESIDUAL_TOL and np.all(np.isfinite(P))):
-        _raise_failure(
-            *(np.asarray(x) for x in (A, B, Q, R)), float(rel), bool(hurwitz), np.asarray(t)
-        )
+        A, B, Q, R = (np.asarray(x) for x in (A, B, Q, R))
+        _raise_failure(A, B, (Q + Q.T) / 2, (R + R.T) / 2, float(rel), bool(hurwitz), np.asarray(t))
     return P
 
 
@@ -307,9 +353,12 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
     (A, B) is stabilisable and the Hamiltonian has no imaginary-axis eigenvalue (module
     docstring); P is then symmetric but, for an indefinite Q, not necessarily PSD.
 
-    Never a silently wrong P: an eager call raises on any failure; under `jit`/`vmap` a failed
-    solve (non-finite P, relative residual above `RESIDUAL_TOL`, closed loop not Hurwitz)
-    returns P filled with NaN. `care_diagnostics` gives the residual and closed-loop abscissa.
+    Never a silently wrong P: an eager call raises on any invalid input or failure. Under
+    `jit`/`vmap` the same value checks run on the traced values (the shape checks, static,
+    still raise), and an input an eager call refuses, or a failed solve (non-finite P,
+    relative residual above `RESIDUAL_TOL`, closed loop not Hurwitz), returns P filled with
+    NaN, for that batch member only. `care_diagnostics` gives the residual and closed-loop
+    abscissa.
 
     Args:
         A: state matrix, shape (n, n).
@@ -349,7 +398,8 @@ def lqr(
         (K, P, E): the gain $K = R^{-1} B^\\top P$, shape (m, n), for $u = -Kx$; the CARE
         solution P, shape (n, n); the closed-loop eigenvalues E of $A - BK$, shape (n,),
         complex, by `jnp.linalg.eigvals`, which in jax 0.10 runs on CPU and on GPU (cuSOLVER, or
-        LAPACK on the host) but not on TPU. Under `jit`/`vmap` a failed solve makes all NaN.
+        LAPACK on the host) but not on TPU. Under `jit`/`vmap` an invalid input (an indefinite
+        Q included) or a failed solve makes all three NaN.
 
     Raises:
         RiccatiError: as `care`, and in an eager call also for Q not positive semi-definite.

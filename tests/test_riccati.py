@@ -226,8 +226,11 @@ def _directions(x, symmetric):
 
 
 def _objectives(A, B, Q, R, W, V):
-    """f(P) = sum(W * P) and g(K) = sum(V * K), stacked."""
-    return jnp.stack([jnp.sum(W * care(A, B, Q, R)), jnp.sum(V * lqr(A, B, Q, R)[0])])
+    """f(P) = sum(W * P) and g(K) = sum(V * K), stacked, K = R^-1 B^T P formed as `lqr` forms it
+    but from `care`: `lqr` refuses a Q that is not PSD (NaN under jit), and the difference
+    stencil below leaves the PSD cone on random4 (smallest eigenvalue of Q 7e-4) and carex3."""
+    P = care(A, B, Q, R)
+    return jnp.stack([jnp.sum(W * P), jnp.sum(V * jnp.linalg.solve((R + R.T) / 2, B.T @ P))])
 
 
 # Module-level, so that systems of one shape share one compilation.
@@ -367,6 +370,23 @@ def test_bad_values_raise_eagerly(case):
     args, match = BAD_INPUTS[case]
     with pytest.raises(RiccatiError, match=match):
         care(*args)
+
+
+@pytest.mark.parametrize("case", list(BAD_INPUTS))
+def test_bad_values_give_nan_under_jit(case):
+    # The value checks an eager call raises on run on the traced values under jit: the result
+    # is NaN, like a failed solve (an asymmetric Q or R used to be symmetrised silently).
+    args, _ = BAD_INPUTS[case]
+    assert np.all(np.isnan(jax.jit(care)(*args)))
+
+
+def test_symmetry_tolerance_is_the_same_eager_and_under_jit():
+    # Within the symmetry tolerance (relative 1e-10) both accept, and agree; beyond it both
+    # refuse (test_bad_values_raise_eagerly, test_bad_values_give_nan_under_jit).
+    A, B, Q, R = _random_system(2, 2, 1)
+    Q_near = Q + 1e-12 * np.linalg.norm(Q) * np.array([[0.0, 1.0], [0.0, 0.0]])
+    P_eager, P_jit = care(A, B, Q_near, R), jax.jit(care)(A, B, Q_near, R)
+    assert _rel_diff(np.asarray(P_jit), np.asarray(P_eager)) < 1e-13
 
 
 @pytest.mark.parametrize("case", list(BAD_SHAPES))
@@ -584,10 +604,25 @@ def test_carex11_has_no_stabilising_solution():
     assert np.all(np.isnan(jax.jit(care)(A, B, Q, R)))
 
 
+def test_indefinite_and_asymmetric_q_under_vmap():
+    # The stabilising P of an indefinite Q need not be PSD (CAREX #4). A batch of CAREX #3
+    # (indefinite Q), a PSD system with Q made asymmetric, and a PSD one: the first and last as
+    # eager, the asymmetric one NaN (eager care refuses it), for it alone.
+    assert np.linalg.eigvalsh(np.asarray(care(*_carex(4))))[0] < 0
+    systems = [_carex(3), _random_system(11, 4, 2), _random_system(12, 4, 2)]
+    systems[1][2][0, 1] += 0.5
+    with pytest.raises(RiccatiError, match="Q must be symmetric"):
+        care(*systems[1])
+    P = jax.jit(jax.vmap(care))(*(np.stack(x) for x in zip(*systems, strict=True)))
+    for k in (0, 2):
+        assert _rel_diff(np.asarray(P[k]), np.asarray(care(*systems[k]))) < 1e-13
+    assert np.all(np.isnan(P[1]))
+
+
 def test_lqr_refuses_indefinite_q():
     # An indefinite Q that care solves (double integrator, Q = diag(1, -0.5): the Hamiltonian's
     # s^2 = (-0.5 +- sqrt(0.25 - 4)) / 2 are not real, so no s is imaginary); lqr refuses it,
-    # naming Q.
+    # naming Q, and under jit gives NaN.
     A, B, Q, R = (
         np.array([[0.0, 1.0], [0.0, 0.0]]),
         np.array([[0.0], [1.0]]),
@@ -602,6 +637,7 @@ def test_lqr_refuses_indefinite_q():
         r"symmetric Q\); its eigenvalues span \[-0\.5, 1\]",
     ):
         lqr(A, B, Q, R)
+    assert all(np.all(np.isnan(x)) for x in jax.jit(lqr)(A, B, Q, R))
 
 
 def test_gradients_indefinite_q():
