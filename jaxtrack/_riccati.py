@@ -27,7 +27,8 @@ velocities of the 160 rad/s guide modes differ by two orders of magnitude. Hence
    Accuracy is then set by how well the float64 residual is evaluated, not by the conditioning
    of the sign iteration; $PGP$ is formed as $Y^\\top Y$, $Y = F^\\top P$, $G = FF^\\top$, because
    $P(GP)$ loses up to $\\|P\\|^2\\|G\\| / \\|PGP\\| \\sim 10^8$ ulps here. The Lyapunov solves are
-   Kronecker systems of size $n^2$ ($n \\le 24$: at most $576 \\times 576$) solved by LU.
+   Kronecker systems of size $n^2$ ($n \\le 24$: at most $576 \\times 576$) solved by LU;
+   their $8 n^4$ bytes and $\\sim n^6$ flops limit `care` to `MAX_STATES` states.
 4. **Closed-loop test**: $A_c$ is Hurwitz iff $A_c^\\top X + X A_c = -I$ has $X \\succ 0$
    (Lyapunov's theorem), with the same Kronecker solve. On the vehicle models the result is
    more accurate than SciPy's (relative residual ~1e-16 against ~1e-8).
@@ -39,12 +40,12 @@ $dG = dB R^{-1} B^\\top + B R^{-1} dB^\\top - B R^{-1} dR R^{-1} B^\\top$,   (*)
 solved with `jnp.linalg.solve` on the Kronecker system, which JAX transposes, so forward and
 reverse mode work and no iteration is differentiated.
 
-Failure discipline, never a silently wrong P: shape errors always raise; the value checks
-(finite entries, Q and R symmetric, R positive definite, and for `lqr` Q positive
-semi-definite) are one function, which an eager call evaluates to raise `RiccatiError` naming
-the argument and the problem, and which under `jit`/`vmap` runs on the traced values: there an
-invalid input, like a failed solve, returns P filled with NaN, so one bad system in a batch
-does not stop the others (an `equinox.error_if` halt would stop them).
+Failure discipline, never a silently wrong P: shape errors (and more than `MAX_STATES` states)
+always raise; the value checks (finite entries, Q and R symmetric, R positive definite, and
+for `lqr` Q positive semi-definite) are one function, which an eager call evaluates to raise
+`RiccatiError` naming the argument and the problem, and which under `jit`/`vmap` runs on the
+traced values: there an invalid input, like a failed solve, returns P filled with NaN, so one
+bad system in a batch does not stop the others (an `equinox.error_if` halt would stop them).
 """
 
 from typing import NamedTuple
@@ -56,6 +57,9 @@ import numpy as np
 
 RESIDUAL_TOL = 1e-8
 """Largest relative residual (see `care_diagnostics`) of a P that `care` returns."""
+
+MAX_STATES = 128
+"""Most states `care` accepts: each Lyapunov solve is an $n^2 \\times n^2$ LU (2 GiB at 128)."""
 
 _SIGN_MAXITER, _SIGN_TOL, _NEWTON_MAXITER, _BALANCE_SWEEPS = 100, 1e-12, 12, 12
 # Input checks: symmetry and definiteness relative to the norm; after a failed solve, the PBH
@@ -230,6 +234,16 @@ def _check_shapes(A, B, Q, R) -> None:
         raise RiccatiError(f"R must have shape (m, m) = ({m}, {m}); got {R.shape}")
 
 
+def _check_size(n: int) -> None:
+    """Static, like the shape checks: an n^2 x n^2 Kronecker LU beyond this does not fit."""
+    if n > MAX_STATES:
+        raise RiccatiError(
+            f"A has n = {n} states; care supports at most MAX_STATES = {MAX_STATES}: each "
+            f"Lyapunov solve is an n^2 x n^2 LU ({8 * n**4 / 2**30:.3g} GiB at n = {n}, ~n^6 "
+            f"flops)"
+        )
+
+
 def _input_stats(A, B, Q, R):
     """What the value checks look at: whether A, B, Q, R are finite, the relative asymmetry of
     Q and R, and the eigenvalues of their symmetric parts (of zeros where not finite)."""
@@ -327,6 +341,7 @@ def _checked_care(A, B, Q, R, q_psd: bool) -> jax.Array:
     """`care`, with Q also required positive semi-definite if `q_psd`."""
     A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
     _check_shapes(A, B, Q, R)
+    _check_size(A.shape[0])
     if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
         checks = _input_checks(_input_stats(A, B, Q, R), q_psd)
         valid = jnp.all(jnp.stack([passed for passed, _ in checks]))
@@ -361,7 +376,7 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
     abscissa.
 
     Args:
-        A: state matrix, shape (n, n).
+        A: state matrix, shape (n, n), n <= `MAX_STATES`.
         B: input matrix, shape (n, m).
         Q: state weight, symmetric (to a relative 1e-10), of any inertia, shape (n, n).
         R: input weight, symmetric positive definite, shape (m, m).
@@ -370,10 +385,11 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
         P, symmetric, shape (n, n), float64.
 
     Raises:
-        RiccatiError: a `ValueError`; for wrong shapes always, and in an eager call also for
-            non-finite entries, Q not symmetric, R not symmetric positive definite, (A, B) not
-            stabilisable, Hamiltonian eigenvalues on the imaginary axis, or a solve with
-            relative residual above `RESIDUAL_TOL` or a closed loop that is not Hurwitz.
+        RiccatiError: a `ValueError`; for wrong shapes or more than `MAX_STATES` states
+            always, and in an eager call also for non-finite entries, Q not symmetric, R not
+            symmetric positive definite, (A, B) not stabilisable, Hamiltonian eigenvalues on
+            the imaginary axis, or a solve with relative residual above `RESIDUAL_TOL` or a
+            closed loop that is not Hurwitz.
     """
     return _checked_care(A, B, Q, R, q_psd=False)
 
@@ -389,7 +405,7 @@ def lqr(
     stabilising solution may exist all the same; `care` computes it.
 
     Args:
-        A: state matrix, shape (n, n).
+        A: state matrix, shape (n, n), n <= `MAX_STATES`.
         B: input matrix, shape (n, m).
         Q: state weight, symmetric positive semi-definite, shape (n, n).
         R: input weight, symmetric positive definite, shape (m, m).

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from jaxtrack._riccati import RiccatiError, care, care_diagnostics, lqr
+from jaxtrack._riccati import MAX_STATES, RiccatiError, care, care_diagnostics, lqr
 
 # ---------------------------------------------------------------------------------------------
 # Test systems
@@ -602,6 +602,15 @@ def test_carex11_has_no_stabilising_solution():
     with pytest.raises(RiccatiError, match="imaginary axis"):
         care(A, B, Q, R)
     assert np.all(np.isnan(jax.jit(care)(A, B, Q, R)))
+
+
+def test_carex20_too_large_is_refused():
+    # n = 421: each Kronecker Lyapunov solve would need 8 n^4 = 250 GB. Refused before any work,
+    # as a shape error, so under jit too (SciPy's residual there is 4e-5).
+    args = _carex(20)
+    for solve in (care, jax.jit(care)):
+        with pytest.raises(RiccatiError, match=rf"n = 421 states; .* at most .* = {MAX_STATES}"):
+            solve(*args)
 
 
 def test_indefinite_and_asymmetric_q_under_vmap():
