@@ -1,6 +1,14 @@
 """Continuous algebraic Riccati equation (CARE) and LQR in pure JAX, with implicit derivatives.
 
-Solves $A^\\top P + P A - P G P + Q = 0$, $G = B R^{-1} B^\\top$, for the stabilising $P$.
+Solves $A^\\top P + P A - P G P + Q = 0$, $G = B R^{-1} B^\\top$, for the stabilising $P$
+(the one that makes $A - GP$ Hurwitz). Q may be any symmetric matrix, indefinite included: as
+$G \\succeq 0$, a stabilising solution exists, and is then unique, iff (A, B) is stabilisable
+and $H$ below has no eigenvalue on the imaginary axis (Zhou, Doyle & Glover, *Robust and Optimal
+Control*, 1996, Thm. 13.7; conversely, a stabilising P makes $H$ similar to
+$[[A - GP, -G], [0, -(A - GP)^\\top]]$). The sign function and the Newton–Kleinman steps need
+only that. A positive semi-definite Q is what makes $x^\\top P x$ an LQR cost, so `lqr`, not
+`care`, requires it.
+
 This project's normal case is badly scaled: $R = 10^{-10} I$ and $B$ entries
 $10^{-4}..4\\cdot10^{-2}$ make $G$ reach $\\sim 10^7$ against $Q \\sim 1$, and positions and
 velocities of the 160 rad/s guide modes differ by two orders of magnitude. Hence:
@@ -19,7 +27,8 @@ velocities of the 160 rad/s guide modes differ by two orders of magnitude. Hence
    Accuracy is then set by how well the float64 residual is evaluated, not by the conditioning
    of the sign iteration; $PGP$ is formed as $Y^\\top Y$, $Y = F^\\top P$, $G = FF^\\top$, because
    $P(GP)$ loses up to $\\|P\\|^2\\|G\\| / \\|PGP\\| \\sim 10^8$ ulps here. The Lyapunov solves are
-   Kronecker systems of size $n^2$ ($n \\le 24$: at most $576 \\times 576$) solved by LU.
+   Kronecker systems of size $n^2$ ($n \\le 24$: at most $576 \\times 576$) solved by LU;
+   their $8 n^4$ bytes and $\\sim n^6$ flops limit `care` to `MAX_STATES` states.
 4. **Closed-loop test**: $A_c$ is Hurwitz iff $A_c^\\top X + X A_c = -I$ has $X \\succ 0$
    (Lyapunov's theorem), with the same Kronecker solve. On the vehicle models the result is
    more accurate than SciPy's (relative residual ~1e-16 against ~1e-8).
@@ -31,9 +40,12 @@ $dG = dB R^{-1} B^\\top + B R^{-1} dB^\\top - B R^{-1} dR R^{-1} B^\\top$,   (*)
 solved with `jnp.linalg.solve` on the Kronecker system, which JAX transposes, so forward and
 reverse mode work and no iteration is differentiated.
 
-Failure discipline, never a silently wrong P: shape errors always raise; an eager call raises
-`RiccatiError` naming the argument and the problem; under `jit`/`vmap` a failed solve returns P
-filled with NaN (one bad system in a batch does not stop the others).
+Failure discipline, never a silently wrong P: shape errors (and more than `MAX_STATES` states)
+always raise; the value checks (finite entries, Q and R symmetric, R positive definite, and
+for `lqr` Q positive semi-definite) are one function, which an eager call evaluates to raise
+`RiccatiError` naming the argument and the problem, and which under `jit`/`vmap` runs on the
+traced values: there an invalid input, like a failed solve, returns P filled with NaN, so one
+bad system in a batch does not stop the others (an `equinox.error_if` halt would stop them).
 """
 
 from typing import NamedTuple
@@ -46,9 +58,12 @@ import numpy as np
 RESIDUAL_TOL = 1e-8
 """Largest relative residual (see `care_diagnostics`) of a P that `care` returns."""
 
+MAX_STATES = 128
+"""Most states `care` accepts: each Lyapunov solve is an $n^2 \\times n^2$ LU (2 GiB at 128)."""
+
 _SIGN_MAXITER, _SIGN_TOL, _NEWTON_MAXITER, _BALANCE_SWEEPS = 100, 1e-12, 12, 12
-# Eager checks: symmetry and PSD relative to the norm; after a failed solve, the PBH rank test
-# and the imaginary-axis test use loose tolerances, because they only name the cause.
+# Input checks: symmetry and definiteness relative to the norm; after a failed solve, the PBH
+# rank test and the imaginary-axis test use loose tolerances, because they only name the cause.
 _SYM_RTOL, _PBH_TOL, _IMAG_TOL = 1e-10, 1e-8, 1e-6
 
 
@@ -168,8 +183,11 @@ def _newton(A, F, Q, P):
 
 @jax.jit
 def _solve(A, B, Q, R):
-    """Unchecked solve: P, its relative residual, whether A_c is Hurwitz, the state scaling t."""
+    """Unchecked solve: P, its relative residual, whether A_c is Hurwitz, the state scaling t.
+    Q and R enter through their symmetric parts (the symmetrisation is exact on symmetric ones,
+    and here rather than eagerly in `care`, so that a new shape compiles one program)."""
     n = A.shape[0]
+    Q, R = _sym(Q), _sym(R)
     F = _gain_factor(B, R)
     t = _balance(A, F @ F.T, Q)
     As, Fs, Qs = A * t / t[:, None], F / t[:, None], Q * t[:, None] * t
@@ -181,17 +199,18 @@ def _solve(A, B, Q, R):
 
 
 @jax.custom_jvp
-def _care(A, B, Q, R):
-    """P, NaN where the solve failed, and the scaling t (piecewise constant: zero derivative)."""
+def _care(A, B, Q, R, valid):
+    """P, NaN where the inputs are not `valid` or the solve failed, and the scaling t (piecewise
+    constant: zero derivative). NaN P makes the derivatives NaN too."""
     P, rel, hurwitz, t = _solve(A, B, Q, R)
-    ok = hurwitz & (rel <= RESIDUAL_TOL) & jnp.all(jnp.isfinite(P))
+    ok = valid & hurwitz & (rel <= RESIDUAL_TOL) & jnp.all(jnp.isfinite(P))
     return jnp.where(ok, P, jnp.nan), t
 
 
 @_care.defjvp
 def _care_jvp(primals, tangents):
-    (A, B, Q, R), (dA, dB, dQ, dR) = primals, tangents
-    P, t = _care(A, B, Q, R)  # through _care, so that higher derivatives stay implicit too
+    (A, B, Q, R, valid), (dA, dB, dQ, dR, _) = primals, tangents
+    P, t = _care(A, B, Q, R, valid)  # through _care, so higher derivatives stay implicit too
     K = jnp.linalg.solve(R, B.T @ P)
     # Eq. (*) with P dG P expanded through K = R^-1 B^T P, solved in the balanced coordinates.
     PdBK = P @ dB @ K
@@ -215,24 +234,77 @@ def _check_shapes(A, B, Q, R) -> None:
         raise RiccatiError(f"R must have shape (m, m) = ({m}, {m}); got {R.shape}")
 
 
-def _check_values(A, B, Q, R) -> None:
-    """Eager checks of NumPy values."""
-    for name, x in zip("ABQR", (A, B, Q, R), strict=True):
-        if not np.all(np.isfinite(x)):
-            raise RiccatiError(f"{name} has non-finite entries (NaN or inf)")
-    for name, x, semi in (("Q", Q, True), ("R", R, False)):
-        asym = np.linalg.norm(x - x.T) / max(np.linalg.norm(x), np.finfo(float).tiny)
-        if asym > _SYM_RTOL:
-            raise RiccatiError(
-                f"{name} must be symmetric; ||{name} - {name}^T||/||{name}|| = {asym:.3g}"
+def _check_size(n: int) -> None:
+    """Static, like the shape checks: an n^2 x n^2 Kronecker LU beyond this does not fit."""
+    if n > MAX_STATES:
+        raise RiccatiError(
+            f"A has n = {n} states; care supports at most MAX_STATES = {MAX_STATES}: each "
+            f"Lyapunov solve is an n^2 x n^2 LU ({8 * n**4 / 2**30:.3g} GiB at n = {n}, ~n^6 "
+            f"flops)"
+        )
+
+
+def _input_stats(A, B, Q, R):
+    """What the value checks look at: whether A, B, Q, R are finite, the relative asymmetry of
+    Q and R, and the eigenvalues of their symmetric parts (of zeros where not finite)."""
+    A, B, Q, R = (jax.lax.stop_gradient(x) for x in (A, B, Q, R))
+    finite = jnp.stack([jnp.all(jnp.isfinite(x)) for x in (A, B, Q, R)])
+    asym, eigs = [], []
+    for x in (Q, R):
+        x = jnp.where(jnp.isfinite(x), x, 0.0)
+        norm = jnp.maximum(jnp.linalg.norm(x), np.finfo(float).tiny)
+        asym.append(jnp.linalg.norm(x - x.T) / norm)
+        eigs.append(jnp.linalg.eigvalsh(_sym(x)))
+    return finite, jnp.stack(asym), *eigs
+
+
+_input_stats_jit = jax.jit(_input_stats)
+
+
+def _input_checks(stats, q_psd: bool) -> list:
+    """The value checks, in the order an eager call reports them, for eager and traced calls.
+
+    Args:
+        stats: `_input_stats`, NumPy values (eager) or JAX arrays (traced).
+        q_psd: also require Q positive semi-definite (`lqr`).
+
+    Returns:
+        A list of (passed, message): `passed` a boolean scalar, `message()` the error text,
+        to be called only on concrete values.
+    """
+    finite, asym, wQ, wR = stats
+    checks = [
+        (finite[k], lambda name=name: f"{name} has non-finite entries (NaN or inf)")
+        for k, name in enumerate("ABQR")
+    ]
+    for k, name, w in ((0, "Q", wQ), (1, "R", wR)):
+        checks.append(
+            (
+                asym[k] <= _SYM_RTOL,
+                lambda name=name, a=asym[k]: (
+                    f"{name} must be symmetric; ||{name} - {name}^T||/||{name}|| = {float(a):.3g}"
+                ),
             )
-        w = np.linalg.eigvalsh(x + x.T) / 2
-        floor = (-_SYM_RTOL if semi else len(w) * np.finfo(float).eps) * np.max(np.abs(w))
-        if not (w[0] >= floor if semi else w[0] > floor):
-            raise RiccatiError(
-                f"{name} must be positive {'semi-' if semi else ''}definite; its eigenvalues "
-                f"span [{w[0]:.3g}, {w[-1]:.3g}]"
+        )
+        if name == "Q" and not q_psd:
+            continue
+        wmax = abs(w).max()  # NumPy (eager) or JAX (traced) alike
+        if name == "Q":
+            passed = w[0] >= -_SYM_RTOL * wmax
+            what = "Q must be positive semi-definite for LQR design (lqr; care accepts any "
+            what += "symmetric Q)"
+        else:
+            passed = w[0] > len(w) * np.finfo(float).eps * wmax
+            what = "R must be positive definite"
+        checks.append(
+            (
+                passed,
+                lambda what=what, w=w: (
+                    f"{what}; its eigenvalues span [{float(w[0]):.3g}, {float(w[-1]):.3g}]"
+                ),
             )
+        )
+    return checks
 
 
 def _raise_failure(A, B, Q, R, rel, hurwitz, t) -> None:
@@ -256,13 +328,32 @@ def _raise_failure(A, B, Q, R, rel, hurwitz, t) -> None:
     if gap < _IMAG_TOL:
         raise RiccatiError(
             f"the Hamiltonian matrix has eigenvalues on (or numerically at) the imaginary axis "
-            f"(min |Re| / max |lambda| = {gap:.2g}): no stabilising solution exists, typically "
-            f"a mode of A on the imaginary axis that Q does not see (not detectable)"
+            f"(min |Re| / max |lambda| = {gap:.2g}): no stabilising solution exists (for a PSD Q "
+            f"typically a mode of A on the imaginary axis that Q does not see: not detectable)"
         )
     raise RiccatiError(
         f"the CARE solve failed: relative residual {rel:.3g} (limit {RESIDUAL_TOL:g}), closed "
         f"loop {'Hurwitz' if hurwitz else 'not Hurwitz'}; the problem is too ill-conditioned"
     )
+
+
+def _checked_care(A, B, Q, R, q_psd: bool) -> jax.Array:
+    """`care`, with Q also required positive semi-definite if `q_psd`."""
+    A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
+    _check_shapes(A, B, Q, R)
+    _check_size(A.shape[0])
+    if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
+        checks = _input_checks(_input_stats(A, B, Q, R), q_psd)
+        valid = jnp.all(jnp.stack([passed for passed, _ in checks]))
+        return _care(A, B, _sym(Q), _sym(R), valid)[0]
+    for passed, message in _input_checks(jax.device_get(_input_stats_jit(A, B, Q, R)), q_psd):
+        if not passed:
+            raise RiccatiError(message())
+    P, rel, hurwitz, t = _solve(A, B, Q, R)
+    if not (hurwitz and rel <= RESIDUAL_TOL and np.all(np.isfinite(P))):
+        A, B, Q, R = (np.asarray(x) for x in (A, B, Q, R))
+        _raise_failure(A, B, (Q + Q.T) / 2, (R + R.T) / 2, float(rel), bool(hurwitz), np.asarray(t))
+    return P
 
 
 def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
@@ -273,37 +364,34 @@ def care(A: jax.Array, B: jax.Array, Q: jax.Array, R: jax.Array) -> jax.Array:
     arguments by implicit differentiation (one $n^2 \\times n^2$ Lyapunov solve). Q and R enter
     through their symmetric parts, so their derivatives are symmetric.
 
-    Never a silently wrong P: an eager call raises on any failure; under `jit`/`vmap` a failed
-    solve (non-finite P, relative residual above `RESIDUAL_TOL`, closed loop not Hurwitz)
-    returns P filled with NaN. `care_diagnostics` gives the residual and closed-loop abscissa.
+    Any symmetric Q is accepted, indefinite ones included: the stabilising solution exists iff
+    (A, B) is stabilisable and the Hamiltonian has no imaginary-axis eigenvalue (module
+    docstring); P is then symmetric but, for an indefinite Q, not necessarily PSD.
+
+    Never a silently wrong P: an eager call raises on any invalid input or failure. Under
+    `jit`/`vmap` the same value checks run on the traced values (the shape checks, static,
+    still raise), and an input an eager call refuses, or a failed solve (non-finite P,
+    relative residual above `RESIDUAL_TOL`, closed loop not Hurwitz), returns P filled with
+    NaN, for that batch member only. `care_diagnostics` gives the residual and closed-loop
+    abscissa.
 
     Args:
-        A: state matrix, shape (n, n).
+        A: state matrix, shape (n, n), n <= `MAX_STATES`.
         B: input matrix, shape (n, m).
-        Q: state weight, symmetric positive semi-definite, shape (n, n).
+        Q: state weight, symmetric (to a relative 1e-10), of any inertia, shape (n, n).
         R: input weight, symmetric positive definite, shape (m, m).
 
     Returns:
         P, symmetric, shape (n, n), float64.
 
     Raises:
-        RiccatiError: a `ValueError`; for wrong shapes always, and in an eager call also for
-            non-finite entries, Q not symmetric PSD, R not symmetric PD, (A, B) not
-            stabilisable, Hamiltonian eigenvalues on the imaginary axis, or a solve with
-            relative residual above `RESIDUAL_TOL` or a closed loop that is not Hurwitz.
+        RiccatiError: a `ValueError`; for wrong shapes or more than `MAX_STATES` states
+            always, and in an eager call also for non-finite entries, Q not symmetric, R not
+            symmetric positive definite, (A, B) not stabilisable, Hamiltonian eigenvalues on
+            the imaginary axis, or a solve with relative residual above `RESIDUAL_TOL` or a
+            closed loop that is not Hurwitz.
     """
-    A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
-    _check_shapes(A, B, Q, R)
-    if any(isinstance(x, jax.core.Tracer) for x in (A, B, Q, R)):
-        return _care(A, B, _sym(Q), _sym(R))[0]
-    _check_values(*(np.asarray(x) for x in (A, B, Q, R)))
-    Q, R = _sym(Q), _sym(R)
-    P, rel, hurwitz, t = _solve(A, B, Q, R)
-    if not (hurwitz and rel <= RESIDUAL_TOL and np.all(np.isfinite(P))):
-        _raise_failure(
-            *(np.asarray(x) for x in (A, B, Q, R)), float(rel), bool(hurwitz), np.asarray(t)
-        )
-    return P
+    return _checked_care(A, B, Q, R, q_psd=False)
 
 
 def lqr(
@@ -311,8 +399,13 @@ def lqr(
 ) -> tuple[jax.Array, jax.Array, jax.Array]:
     """Continuous-time LQR, like python-control's `lqr` (without the cross weight N).
 
+    Unlike `care`, requires Q positive semi-definite (eigenvalues >= -1e-10 times the largest
+    in magnitude): in the cost $\\int x^\\top Q x + u^\\top R u\\,dt$ a negative direction of Q
+    rewards deviation, which in a design is almost always a mistake in the weights. The
+    stabilising solution may exist all the same; `care` computes it.
+
     Args:
-        A: state matrix, shape (n, n).
+        A: state matrix, shape (n, n), n <= `MAX_STATES`.
         B: input matrix, shape (n, m).
         Q: state weight, symmetric positive semi-definite, shape (n, n).
         R: input weight, symmetric positive definite, shape (m, m).
@@ -321,12 +414,13 @@ def lqr(
         (K, P, E): the gain $K = R^{-1} B^\\top P$, shape (m, n), for $u = -Kx$; the CARE
         solution P, shape (n, n); the closed-loop eigenvalues E of $A - BK$, shape (n,),
         complex, by `jnp.linalg.eigvals`, which in jax 0.10 runs on CPU and on GPU (cuSOLVER, or
-        LAPACK on the host) but not on TPU. Under `jit`/`vmap` a failed solve makes all NaN.
+        LAPACK on the host) but not on TPU. Under `jit`/`vmap` an invalid input (an indefinite
+        Q included) or a failed solve makes all three NaN.
 
     Raises:
-        RiccatiError: as `care`.
+        RiccatiError: as `care`, and in an eager call also for Q not positive semi-definite.
     """
-    P = care(A, B, Q, R)
+    P = _checked_care(A, B, Q, R, q_psd=True)
     A, B, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, R))
     K = jnp.linalg.solve(_sym(R), B.T @ P)
     return K, P, jnp.linalg.eigvals(A - B @ K)
