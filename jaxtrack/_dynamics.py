@@ -122,14 +122,15 @@ class TrackSample(NamedTuple):
 
 
 def tire_stations(vehicle) -> Any:
-    """Longitudinal positions of the guiding tires ahead of the C.G. [m], (4, 2) (unit, lead/trail)."""
+    """Positions of the guiding tires ahead of the C.G. [m], (4, 2): unit, lead/trail."""
     return unit_positions(vehicle)[:, None] + TIRE_END[None, :] * vehicle.l_g
 
 
 def reading_offsets(vehicle) -> Any:
     """Offsets from the C.G. [m] of every station at which :func:`track_sample` reads the track:
     the C.G. and the Gauss-Legendre nodes of the four rail-offset integrals, (17,)."""
-    return jnp.concatenate([jnp.zeros(1), jnp.ravel(tire_stations(vehicle)[::2][..., None] * _GL_X)])
+    nodes = tire_stations(vehicle)[::2][..., None] * _GL_X
+    return jnp.concatenate([jnp.zeros(1), jnp.ravel(nodes)])
 
 
 def track_sample(track, s, vehicle) -> TrackSample:

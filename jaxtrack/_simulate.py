@@ -131,8 +131,9 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
     # Saved at equal intervals no longer than dt_save, the last one at t1.
     n_save = int(math.ceil(t1 / dt_save - 1e-9)) + 1
     if n_save < 3:
-        raise ValueError(f"dt_save = {dt_save} s leaves fewer than 3 samples in the {t1:.6g} s run "
-                         f"(track {float(track.length)} m at {v} m/s): give dt_save <= {t1 / 2:.6g} s")
+        raise ValueError(f"dt_save = {dt_save} s leaves fewer than 3 samples in the {t1:.6g} s "
+                         f"run (track {float(track.length)} m at {v} m/s): give dt_save <= "
+                         f"{t1 / 2:.6g} s")
     model = Model(vehicle, track, jnp.asarray(v, float), jnp.asarray(s0, float), controller)
     if y0 is not None:
         y0 = jnp.asarray(y0, float)

@@ -26,7 +26,6 @@ import time
 import warnings
 from typing import Any
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -34,6 +33,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from ._dynamics import Model, track_sample
+from ._io import unit_labels
 from ._params import FIELDS, VehicleParams
 from ._simulate import main_curve_direction
 from ._sweep_result import (
@@ -49,8 +49,15 @@ from ._sweep_result import (
 )
 from ._track import Track
 from .numerics import exponential
-from .numerics.rollout import IMPLICIT, SAFETY, SolverSettings, break_stations, ladder, rollout
-from ._io import unit_labels
+from .numerics.rollout import (
+    IMPLICIT,
+    SAFETY,
+    SolverSettings,
+    break_stations,
+    ladder,
+    reachable,
+    rollout,
+)
 
 #: Trace counter of the compiled chunk functions (a test checks that new values do not re-trace).
 TRACES: dict[str, int] = {}
@@ -356,6 +363,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     dur = jnp.asarray(0.0 if duration is None else duration, float)
     pending = np.ones(n_total, bool)
     level_skip = np.zeros(n_total, bool)  # failed on the ladder: only the reference is left
+    est_prev = np.full(n_total, np.nan)  # error estimate at the previous rung
     compile_s, run_s, n_chunks, interrupted = 0.0, 0.0, 0, False
     record = []
     t0 = time.perf_counter()
@@ -386,7 +394,8 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                     current = g
                     table = None
                     if shared_table:
-                        veh_g = with_values(vehicle, shared_names, [shared[n] for n in shared_names])
+                        veh_g = with_values(vehicle, shared_names,
+                                            [shared[n] for n in shared_names])
                         tr_g = (with_values(track, ("smoothing",), [shared["smoothing"]])
                                 if smoothing == "group" else track)
                         scale = ((length - s0) if duration is None
@@ -409,7 +418,12 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                 # a failed run goes straight to the reference; a run over its tolerance climbs
                 take = good | last
                 if solver == "exponential" and not last:
+                    est_k = out["estimate"][:k]
                     skip = ~out["ok"][:k]
+                    if level:  # the observed rate cannot reach the tolerance on the ladder
+                        skip |= ~reachable(est_prev[mem], est_k, sub, levels[-2][1],
+                                           settings.guide_force_tol)
+                    est_prev[mem] = est_k
                     level_skip[mem[skip]] = True
                 sel = mem[take]
                 rows[sel] = out["rows"][:k][take]

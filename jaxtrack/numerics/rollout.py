@@ -275,6 +275,19 @@ def ladder(settings: SolverSettings) -> list[int]:
     return out
 
 
+def reachable(est_before, est, substeps: int, top: int, tol: float):
+    """Whether halving the step from ``substeps`` up to ``top`` can bring the estimate ``est``
+    within ``tol / SAFETY``, at the rate observed from ``est_before`` (at half the substeps).
+
+    Outside the linear regime (a tire off the rail, a spring on its stop, a saturated actuator)
+    the remainder is not smooth and the rate falls to first order: such runs go to the
+    adaptive reference after two rungs instead of climbing to the top (works on arrays too).
+    """
+    rate = np.maximum(np.asarray(est_before) / np.maximum(np.asarray(est), 1e-300), 1.0)
+    halvings = np.log2(top / substeps)
+    return SAFETY * np.asarray(est) / rate**halvings <= tol
+
+
 def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings | None = None,
                          *, observe=default_observe, y0=None) -> tuple[Rollout, dict]:
     """:func:`rollout` held to ``settings.guide_force_tol`` (eager: decides on values).
@@ -287,7 +300,8 @@ def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings
     settings = settings or SolverSettings()
     tried = []
     if not settings.adaptive:
-        for sub in ladder(settings):
+        rungs = ladder(settings)
+        for i, sub in enumerate(rungs):
             r = _rollout_jit(model, t1, n_save, settings, substeps=sub, observe=observe, y0=y0)
             est, ok = float(r.error_estimate), bool(r.ok)
             tried.append({"substeps": sub, "error_estimate_N": est, "ok": ok,
@@ -296,6 +310,9 @@ def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings
                 return r, {"solver": "exponential", "substeps": sub, "attempts": tried}
             if not ok:  # a failed run (non-finite state, stiffer than the squaring budget)
                 break  # goes to the adaptive reference, which names its failure
+            if i and not reachable(tried[-2]["error_estimate_N"], est, sub, rungs[-1],
+                                   settings.guide_force_tol):
+                break  # the observed convergence cannot reach the tolerance on the ladder
     ref = settings.reference()
     r = _rollout_jit(model, t1, n_save, ref, observe=observe, y0=y0)
     return r, {"solver": ref.solver, "substeps": None, "attempts": tried,
