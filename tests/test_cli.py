@@ -77,7 +77,7 @@ def test_summary_matches_csv_and_the_analytic_balance(run):
     assert run_["speed_m_s"] == 20.0
     assert run_["vehicle"] == jaxtrack.VehicleParams.paper().as_floats()
     assert run_["track"] == jaxtrack.Track.paper().to_dict()
-    assert run_["solver"]["solver"] == "tsit5"
+    assert run_["solver"]["solver"] == "exponential"
     assert run_["jaxtrack_version"] == jaxtrack.__version__
     assert run_["wall_time_s"]["first_run_s"] > 0
     assert summary["contact"]["contact_lost"] is False

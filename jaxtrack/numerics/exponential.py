@@ -95,15 +95,18 @@ class Table(NamedTuple):
 
 def tabulate(sample_fn, grid_s, break_s) -> Table:
     """Tabulate ``sample_fn(s) -> TrackSample`` at the grid stations and around the breaks."""
-    grid = jax.vmap(sample_fn)(grid_s - LEFT)
-    grid = grid._replace(s=grid_s)
+    # One vmapped evaluation (one copy of the track in the compiled program): the grid, then
+    # the left and the right samples of every break, with their station derivatives.
+    n_g, n_b = grid_s.shape[0], break_s.shape[0]
+    s_all = jnp.concatenate([grid_s - LEFT, break_s - LEFT, break_s + LEFT])
+    val, der = jax.vmap(lambda s: jax.jvp(sample_fn, (s,), (jnp.ones_like(s),)))(s_all)
 
-    def side(s):
-        return jax.jvp(sample_fn, (s,), (jnp.ones_like(s),))
+    def part(tree, a, b):
+        return jax.tree.map(lambda q: q[a:b], tree)
 
-    left, left_ds = jax.vmap(side)(break_s - LEFT)
-    right, right_ds = jax.vmap(side)(break_s + LEFT)
-    return Table(grid, break_s, left, right, left_ds, right_ds)
+    grid = part(val, 0, n_g)._replace(s=grid_s)
+    return Table(grid, break_s, part(val, n_g, n_g + n_b), part(val, n_g + n_b, None),
+                 part(der, n_g, n_g + n_b), part(der, n_g + n_b, None))
 
 
 class Result(NamedTuple):
@@ -173,6 +176,7 @@ class Forcing(NamedTuple):
     F: Any  # (N, n) exact response of each step to the forcing
     dF: Any  # (N, n) the cubic term of F (error estimate)
     G: Any  # (N + 3, n) forcing g at the grid points t_{-1} .. t_{N+1}
+    C_F: Any  # (4, n) guide-spring forces per unit of each state [N per state unit]
     ok: Any
 
 
@@ -183,7 +187,11 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     h = t1 / n_int
     dtype = jnp.result_type(float)
 
-    A = jax.jacfwd(lambda y: _evaluate(zero_sample(dtype), y, m)[0])(jnp.zeros(n, dtype))
+    def at_rest(y):  # the right-hand side and the spring forces on straight level track
+        f, L, _ = _evaluate(zero_sample(dtype), y, m)
+        return f, L.spring_force
+
+    A, C_F = jax.jacfwd(at_rest)(jnp.zeros(n, dtype))  # C_F: spring forces per state
     phis, rungs, ok_phi = phi_functions(h * A, 4, max_squarings, ladder=LADDER)
     E = phis[0]
     M1, M2 = h * phis[1], h * phis[2]
@@ -195,12 +203,19 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     def g_of(sample):
         return _evaluate(sample, jnp.zeros(n, dtype), m)[0]
 
-    def dg_of(sample, tangent):  # d g / dt = v d g / ds along the track
-        return jax.jvp(g_of, (sample,), (tangent,))[1] * m.speed
+    def dg_of(sample, tangent):  # g, and d g / dt = v d g / ds along the track
+        g, dg = jax.jvp(g_of, (sample,), (tangent,))
+        return g, dg * m.speed
 
-    G = jax.vmap(g_of)(table.grid)  # (N + 3, n)
-    J = jax.vmap(g_of)(table.right) - jax.vmap(g_of)(table.left)  # (B, n)
-    D = jax.vmap(dg_of)(table.right, table.right_ds) - jax.vmap(dg_of)(table.left, table.left_ds)
+    # One vmapped evaluation: g at the grid, g and dg/dt on both sides of every break.
+    n_g, n_b = table.grid.s.shape[0], table.breaks.shape[0]
+    cat = lambda *ts: jax.tree.map(lambda *q: jnp.concatenate(q), *ts)
+    zeros = jax.tree.map(jnp.zeros_like, table.grid)
+    val, der = jax.vmap(dg_of)(cat(table.grid, table.left, table.right),
+                               cat(zeros, table.left_ds, table.right_ds))
+    G = val[:n_g]  # (N + 3, n)
+    J = val[n_g + n_b:] - val[n_g:n_g + n_b]  # (B, n)
+    D = der[n_g + n_b:] - der[n_g:n_g + n_b]
     t_b = jax.lax.stop_gradient((table.breaks - m.s0) / m.speed)  # (B,)
     t_k = (jnp.arange(n_int + 3) - 1.0) * h
     t_read = t_k - LEFT / m.speed  # where the samples were read
@@ -226,7 +241,7 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     n_b = jnp.clip(n_b, 0, n_int - 1)
     corr = _partial_response(A, rungs, h, a_b, J, D)
     F = F.at[n_b].add(jnp.where(partial[:, None], corr, 0.0))
-    return Forcing(A, E, M1, M2, F, dF, G, ok_phi)
+    return Forcing(A, E, M1, M2, F, dF, G, C_F, ok_phi)
 
 
 def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
@@ -242,9 +257,7 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
     dtype = jnp.result_type(float)
     y0 = jnp.zeros(n, dtype) if y0 is None else y0
     fc = forcing(m, t1, n_save, substeps, table, max_squarings)
-    A, E, M1, M2, F, dF, G = fc.A, fc.E, fc.M1, fc.M2, fc.F, fc.dF, fc.G
-    C_F = jax.jacfwd(lambda y: _evaluate(zero_sample(dtype), y, m)[1].spring_force)(
-        jnp.zeros(n, dtype))
+    A, E, M1, M2, F, dF, G, C_F = fc.A, fc.E, fc.M1, fc.M2, fc.F, fc.dF, fc.G, fc.C_F
     grid = jax.tree.map(lambda q: q[1:], table.grid)  # samples at t_0 .. t_N
     g_grid = G[1:]
 
