@@ -18,9 +18,9 @@ from ._dynamics import STATE_NAMES as STATE_NAMES
 from ._dynamics import UNIT_NAMES as UNIT_NAMES
 from ._dynamics import Loads as Loads
 from ._dynamics import Model as Model
+from ._dynamics import TrackSample as TrackSample
 from ._dynamics import loads as loads
 from ._dynamics import outputs as outputs
-from ._dynamics import TrackSample as TrackSample
 from ._dynamics import track_sample as track_sample
 from ._dynamics import vector_field as vector_field
 from ._guidance import PAPER_K_PRINTED as PAPER_K_PRINTED
@@ -54,15 +54,15 @@ from ._simulate import SolverSettings as SolverSettings
 from ._simulate import Trajectory as Trajectory
 from ._simulate import simulate as simulate
 from ._simulate import solve as solve
-from .numerics.rollout import Rollout as Rollout
-from .numerics.rollout import rollout as rollout
-from .numerics.rollout import rollout_to_tolerance as rollout_to_tolerance
-from ._sweep_result import SweepResult as SweepResult
 from ._sweep import sweep as sweep
+from ._sweep_result import SweepResult as SweepResult
 from ._track import Arc as Arc
 from ._track import Straight as Straight
 from ._track import Track as Track
 from ._track import TrackInputs as TrackInputs
 from ._track import Transition as Transition
+from .numerics.rollout import Rollout as Rollout
+from .numerics.rollout import rollout as rollout
+from .numerics.rollout import rollout_to_tolerance as rollout_to_tolerance
 
 __version__ = "0.1.0"
