@@ -15,8 +15,8 @@
 # # 4. Gradient-based tuning and identification
 #
 # The simulator is differentiable end to end, so design and identification become
-# optimisation problems solved with gradients through the rollout (diffrax) or through the
-# linear model and the Riccati solve:
+# optimisation problems solved with gradients through the rollout (`jaxtrack.rollout`) or
+# through the linear model and the Riccati solve:
 #
 # 1. **Identification** of what the paper does not print: the guide-spring stiffness and
 #    damping $K_g$, $C_g$ from the printed passive eigenvalues, and the weights $Q$, $R$ behind
@@ -152,7 +152,7 @@ plt.show()
 # and a closed-loop spectral abscissa above -0.5 1/s. The decision variables are the 16
 # entries of the body-state gain $K$ and the guide-spring stiffness $K_g$ (in a sigmoid
 # between 50 kN/m and 1 MN/m). Each Adam step is one vmapped `value_and_grad` over the
-# speeds of full rollouts (diffrax, reverse mode). Two designs from the same start (the LQR
+# speeds of full rollouts (`jaxtrack.rollout`, reverse mode). Two designs from the same start (the LQR
 # gain of the printed Q, R; $K_g$ = 240 kN/m):
 #
 # * **robust**: the worst case over the speed set;

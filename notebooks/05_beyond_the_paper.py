@@ -27,8 +27,9 @@
 #    yaw rate and lateral acceleration of the 20 m/s run to *all* 21 vehicle parameters at
 #    once, from reverse-mode differentiation through the rollout.
 #
-# Only the public API is used: `jaxtrack.Model`, `jaxtrack.solve` (the pure, differentiable
-# diffrax integration that `simulate` wraps) and `jaxtrack.outputs`.
+# Only the public API is used: `jaxtrack.Model` and `jaxtrack.rollout` (the pure,
+# differentiable integration that `simulate`, `sweep` and the tuning objectives share; it
+# returns the states, the loads and the lateral acceleration at the saved times).
 
 # %% [markdown]
 # **Problem size.** `JAXTRACK_NB_QUICK=1` (CI) uses a coarse grid, fewer bisection steps and
@@ -65,7 +66,6 @@ import math
 import time
 from pathlib import Path
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -78,11 +78,17 @@ FIG = Path("figures")
 FIG.mkdir(exist_ok=True)
 vehicle = jt.VehicleParams.paper()
 track = jt.Track.paper()
-settings = jt.SolverSettings()
+S0 = 20.0  # start 10 m before the transition, at rest on the straight (saves 1.5 s of travel)
+# jaxtrack's default exponential integrator (the linear part exact, on a fixed grid of
+# `SUBSTEPS` steps per saved interval), with the step at the slowest speed at most H_MAX
+H_MAX = 0.02  # s
+slowest_interval = (float(track.length) - S0) / min(GRID_SPEEDS) / (N_SAVE - 1)
+SUBSTEPS = 2 ** max(0, math.ceil(math.log2(slowest_interval / H_MAX)))
+settings = jt.SolverSettings(substeps=SUBSTEPS)
+print(f"{SUBSTEPS} steps per saved interval: at most {1e3 * slowest_interval / SUBSTEPS:.1f} ms")
 R = 1.0 / float(track.curvature(200.0))
 theta = float(track.cant(200.0))
 g = float(vehicle.g)
-S0 = 20.0  # start 10 m before the transition, at rest on the straight (saves 1.5 s of travel)
 
 
 def save(fig, name):
@@ -108,12 +114,13 @@ def largest(x):
 
 
 def rollout(veh, speed):
-    """Pure rollout from rest at S0 to the end of the track, N_SAVE samples."""
+    """Pure rollout from rest at S0 to the end of the track, N_SAVE samples: the
+    `jaxtrack.Rollout` (states `ys`, success flag `ok`, error estimate in newtons), the loads
+    and the lateral acceleration at the saved times."""
     model = jt.Model(veh, track, speed, jnp.asarray(S0))
-    sol = jt.solve(model, (track.length - S0) / speed, N_SAVE, settings)
-    loads, lat_accel = jax.vmap(jt.outputs, in_axes=(0, 0, None))(sol.ts, sol.ys, model)
-    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(sol.ys))
-    return sol, loads, lat_accel, ok
+    r = jt.rollout(model, (track.length - S0) / speed, N_SAVE, settings)
+    loads, lat_accel = r.observed
+    return r, loads, lat_accel, r.ok
 
 
 # %% [markdown]
@@ -131,24 +138,35 @@ def rollout(veh, speed):
 #   possible only if $F_p < m_b g\sin\theta/4$ (about 850 N here).
 #
 # The measure is the smallest deflection of any of the 8 guiding tires over the whole run
-# (negative: contact lost). Adaptive solves in one `vmap` run in lockstep (the batch takes as
-# many steps as its slowest member), so the grid is vmapped over the preload, whose members
-# share a speed and a duration, and looped over the speeds (one compilation serves them all).
+# (negative: contact lost). The grid is vmapped over the preload, whose members share a speed
+# and a duration, and looped over the speeds (one compilation serves them all). Each rollout
+# reports its own error estimate of the guide forces in newtons (printed below): small while
+# every tire is in contact (about 1e-3 N at the paper's preload, about 1 N at the lower ones; a
+# newton is 3 um of tire deflection, 1/K_gw); where contact is lost the stiff tire term leaves
+# the exactly integrated linear part and the estimate grows to tens of newtons: those runs say
+# *that* contact is lost, their depth of loss (clipped at -3 mm in the figure) is approximate.
 
 # %%
-def min_deflection(F_p, speed):
-    """Smallest guiding-tire deflection over the run [m] (NaN if the solve failed)."""
-    _, loads, _, ok = rollout(vehicle.replace(F_p=F_p), speed)
-    return jnp.where(ok, smallest(loads.tire_deflection), jnp.nan)
+def min_deflection_and_estimate(F_p, speed):
+    """Smallest guiding-tire deflection over the run [m] (NaN if the run failed) and the
+    rollout's error estimate of the guide forces [N]."""
+    r, loads, _, ok = rollout(vehicle.replace(F_p=F_p), speed)
+    return jnp.where(ok, smallest(loads.tire_deflection), jnp.nan), r.error_estimate
 
 
-batch_fn = jax.jit(jax.vmap(min_deflection))  # (preloads, speeds) -> deflections
+grid_fn = jax.jit(jax.vmap(min_deflection_and_estimate))  # (preloads, speeds) -> both
+batch_fn = lambda F, v: grid_fn(F, v)[0]  # deflections only (the same compiled function)
 t0 = time.perf_counter()
 F_g = jnp.asarray(GRID_PRELOADS)
-D = np.array([np.asarray(batch_fn(F_g, jnp.full(F_g.shape, v)))
-              for v in GRID_SPEEDS])  # (speeds, preloads) [m]
+rows = [grid_fn(F_g, jnp.full(F_g.shape, v)) for v in GRID_SPEEDS]
+D = np.array([np.asarray(d) for d, _ in rows])  # (speeds, preloads) [m]
+EST = np.array([np.asarray(e) for _, e in rows])  # [N]
 grid_s = time.perf_counter() - t0
 print(f"{D.size} runs in {grid_s:.1f} s (including compilation)")
+contact = D > 0
+print(f"error estimate of the guide forces: at most {EST[contact].max():.3g} N over the runs in "
+      f"contact, up to {np.nanmax(EST[~contact]) if (~contact).any() else 0.0:.3g} N where "
+      "contact is lost")
 print("min guiding-tire deflection [mm]; rows: speed, columns: preload")
 print(f"{'v [m/s]':>8s} " + " ".join(f"{F:>7.0f}N" for F in GRID_PRELOADS))
 for v, row in zip(GRID_SPEEDS, D, strict=True):
@@ -231,7 +249,7 @@ plt.show()
 #
 # The peak quantities of the paper's 20 m/s run as functions of the whole `VehicleParams`
 # pytree; `jax.jacrev` returns their derivatives with respect to all 21 fields (one backward
-# pass per quantity through the diffrax solve). Shown as elasticities
+# pass per quantity through the rollout's `lax.scan`). Shown as elasticities
 # $\partial\ln Q/\partial\ln p$: the percentage change of $Q$ per percent change of $p$.
 #
 # * **front inner guide force, largest change from the preload** $\max_t|F_{fi} - F_p|$ (the
@@ -241,17 +259,17 @@ plt.show()
 # * **smallest guiding-tire deflection** (the contact margin).
 
 # %%
-V = jnp.asarray(20.0)
+V = jnp.asarray(20.0, dtype=float)  # not weakly typed, like the speeds below: one compilation
 Q_NAMES = ["front inner |F - F_p| peak", "largest guide force", "peak |yaw rate|",
            "peak |lateral accel|", "min tire deflection"]
 Q_UNITS = ["N", "N", "rad/s", "m/s^2", "m"]
 
 
 def peak_quantities(veh, speed):
-    sol, loads, a, _ = rollout(veh, speed)
+    r, loads, a, _ = rollout(veh, speed)
     F = loads.spring_force  # (n, 4): front-left (inner), front-right, rear-left, rear-right
     return jnp.stack([largest(jnp.abs(F[:, 0] - veh.F_p)), largest(F),
-                      largest(jnp.abs(sol.ys[:, 3])), largest(jnp.abs(a)),
+                      largest(jnp.abs(r.ys[:, 3])), largest(jnp.abs(a)),
                       smallest(loads.tire_deflection)])
 
 
@@ -319,12 +337,13 @@ for j, qn in enumerate(Q_NAMES):
 # The numerator for all 21 parameters is the last row of the same Jacobian, evaluated at the
 # critical point (3000 N, $v_\text{crit}$; the speed is a traced argument, so no recompilation).
 # The denominator is a central finite difference over the speed: reverse-mode derivatives
-# *with respect to the speed* through `jaxtrack.solve` are wrong once the run has passed a
+# *with respect to the speed* through `jaxtrack.rollout` are wrong once the run has passed a
 # track breakpoint (measured: $\partial y_b(3\,\text{s})/\partial v$ at 30 m/s is
-# +1.8 m/(m/s) by `jax.grad` against -6.4e-4 by finite differences), because the instants onto
-# which the solver clips its steps, where the smoothed track inputs have kinks, move with the
-# speed. Derivatives with respect to the vehicle parameters do not move them and agree with
-# finite differences (checked above).
+# -8.2e-4 m/(m/s) by `jax.grad` against -6.4e-4 by finite differences, with the exponential
+# integrator and with Tsit5 alike), because the instants at which the smoothed track inputs
+# jump or kink move with the speed and enter the rollout under `stop_gradient`. Derivatives with
+# respect to the vehicle parameters do not move them and agree with finite differences (checked
+# above).
 #
 # At the critical point the least-loaded tire is inside the rounded part of the contact law
 # (the last 5 N of force), where its deflection responds more to the preload than the static
@@ -405,4 +424,4 @@ plt.show()
 #   3-4 digits).
 # * **Tooling findings.** `jnp.min`/`jnp.max` of a rollout can have an exactly zero gradient
 #   under `jit` (use the argmin entry); reverse-mode derivatives with respect to the *speed*
-#   through `jaxtrack.solve` are wrong after a track breakpoint (use finite differences).
+#   through `jaxtrack.rollout` are wrong after a track breakpoint (use finite differences).

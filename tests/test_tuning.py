@@ -3,7 +3,8 @@
 Compile time dominates on 2 cores, so the tests share compiled functions: every default test
 that tunes or evaluates a design uses the same objective shape (the short track below, two
 speeds, 101 saved points, ``TUNING_SETTINGS``), whose weights, limits, speeds and track lengths
-are array leaves; the gradient checks use a second, tighter configuration. Long runs (five
+are array leaves; the gradient checks use a second configuration, once with the default
+exponential integrator and once with an adaptive solver at a tight tolerance. Long runs (five
 speeds, the 80 m track, many steps) are ``slow``.
 """
 
@@ -13,7 +14,6 @@ import io
 import json
 import math
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -119,10 +119,11 @@ def test_metrics_are_the_trajectory_columns_and_mirror_symmetric(lqr_gain):
                 "front_inner", "front_outer", "rear_inner", "rear_outer")),
         }
         for name, val in expect.items():
-            # the same model, solved once batched over the speeds (under grad) and once alone:
-            # diffrax's batched loop takes another step sequence (1183 against 1130 accepted
-            # steps at 20 m/s), so they agree to the solution's accuracy at rtol 1e-6 (the
-            # lateral acceleration, a difference of guide forces, is the most sensitive: 2e-5)
+            # the same model, integrated once batched over the speeds (under grad) and once
+            # alone by jaxtrack.simulate, which holds its run to TUNING_SETTINGS'
+            # guide_force_tol (here on the same grid, one step per sample): they agree to the
+            # solution's accuracy or better (the lateral acceleration, a difference of guide
+            # forces, is the most sensitive)
             assert m[name] == pytest.approx(val, rel=5e-5), (name, v)
         # the LQR cost: trapezoid of x'Qx + u'Ru with the printed weights
         x = np.column_stack([c["y_body_m"], c["lat_vel_body_m_s"], c["yaw_body_rad"],
@@ -142,8 +143,7 @@ def test_metrics_are_the_trajectory_columns_and_mirror_symmetric(lqr_gain):
     mirror = np.diag([1.0, 1.0, 1.0, 1.0])[[1, 0, 3, 2]]  # swap left and right units
     K_r = mirror @ lqr_gain @ np.diag([-1.0, -1.0, -1.0, -1.0])
     (_, _, sc_r), _, _ = evaluate_z(obj_r, K0=K_r)
-    # mirror images to the solution accuracy (round-off in the sums differs, and with it the
-    # step sequence)
+    # mirror images to the solution accuracy (round-off in the sums differs)
     np.testing.assert_allclose(sc_r.rollout.exact, sc.rollout.exact, rtol=5e-5, atol=1e-14)
     assert ob.main_curve_direction(short_track("right")) == -1
 
@@ -171,20 +171,30 @@ def test_weights_and_names_are_checked():
 
 # --- gradients --------------------------------------------------------------------------------
 
-# Tight tolerance for the finite-difference check: the adjoint differentiates the discrete
-# solution with the accepted step sizes held fixed (diffrax stops gradients through the step
-# size controller), so reverse mode and central differences differ by an O(rtol) term
-# (measured on this objective: 4e-4 at rtol 1e-6, 1e-5 at 1e-8, 4e-7 at 1e-10).
-TIGHT = jt.SolverSettings(rtol=1e-10, atol=1e-13, max_steps=8_000)  # runs need < 3,000
+# The gradient checks run twice: with the default exponential integrator of tuning runs (a fixed
+# grid, a lax.scan: reverse and forward mode differentiate its discrete solution exactly, so
+# central differences agree to their own truncation error), and with the adaptive Tsit5 at a
+# tight tolerance, in forward mode through SolverSettings.adjoint = "forward". The adaptive
+# adjoint differentiates the discrete solution with the accepted step sizes held fixed (diffrax
+# stops gradients through the step size controller), so reverse mode and central differences
+# differ by an O(rtol) term (measured on this objective: 4e-4 at rtol 1e-6, 1e-5 at 1e-8, 4e-7
+# at 1e-10).
+GRAD_SETTINGS = {
+    "exponential": None,  # tuning's default: TUNING_SETTINGS, substeps by tuning_settings
+    "tsit5": jt.SolverSettings(solver="tsit5", rtol=1e-10, atol=1e-13, max_steps=8_000),
+}  # Tsit5 runs need < 3,000 steps
 GRAD_TRACK = (3.0, 12.0, 15.0)  # 30 m: 1.5 s at 20 m/s
 
 
-@pytest.fixture(scope="module")
-def grad_problem(lqr_gain):
+# the adaptive case compiles a diffrax solve twice (reverse and forward mode): slow
+@pytest.fixture(scope="module", params=["exponential",
+                                        pytest.param("tsit5", marks=pytest.mark.slow)])
+def grad_problem(request, lqr_gain):
     # explicit scales (each term of order 1) rather than a normalising rollout
     obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1,lqr_cost=1,"
                     "actuator_force_peak=0.3", track=short_track(lengths=GRAD_TRACK),
-                    speeds=(16.0, 20.0), settings=TIGHT, u_limit=900.0, aggregate="mean",
+                    speeds=(16.0, 20.0), settings=GRAD_SETTINGS[request.param], u_limit=900.0,
+                    aggregate="mean",
                     scales={"guide_force_front_inner_peak": 3500.0, "yaw_rate_rms": 3e-4,
                             "lqr_cost": 2e-4, "actuator_force_peak": 900.0})
     return tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
@@ -203,7 +213,7 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
             "K_g": dict(K=jnp.zeros((4, 4)), phys=jnp.array([1.0, 0.0, 0.0]))}
     h = 1e-4
     fwd = jax.jit(lambda z, dz: jax.jvp(
-        lambda x: tu.objective_value(x, problem, diffrax.ForwardMode()), (z,), (dz,)))
+        lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,)))
     for name, dz in dirs.items():
         rev = float(sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
                                                         jax.tree_util.tree_leaves(dz),
@@ -213,7 +223,7 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
         assert abs(rev) > 1e-3
         assert fd == pytest.approx(rev, rel=1e-5), name
         primal, tangent = fwd(z, dz)
-        # forward mode runs the same solve (rebuilt with diffrax.ForwardMode)
+        # forward mode runs the same rollout (the adaptive one with adjoint="forward")
         assert float(primal) == pytest.approx(float(value), rel=1e-9)
         assert float(tangent) == pytest.approx(rev, rel=1e-6), name
     # the chain rule through K_g's sigmoid bounds: d/dK_g = d/dz / (dK_g/dz)
@@ -224,8 +234,10 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
 
 
 def test_a_failed_solve_is_a_penalty_with_a_finite_gradient(grad_problem):
-    """A speed whose solve fails (here: 1 m/s needs more than the 8,000 allowed steps) costs
-    FAIL_COST and contributes no gradient; the other speed's gradient comes through intact."""
+    """A speed whose rollout fails costs FAIL_COST and contributes no gradient; the other
+    speed's gradient comes through intact. Here 1 m/s fails: Tsit5 needs more than the 8,000
+    allowed steps; the exponential integrator's step (0.3 s on the grid fixed for 16 m/s) is
+    stiffer than its phi-functions' squaring budget."""
     problem, z = grad_problem
     at = lambda speeds: eqx.tree_at(lambda p: p.objective.speeds, problem, jnp.asarray(speeds))
     v_fail, g_fail, sc_fail = tu.value_and_grad(z, at((1.0, 20.0)))
@@ -404,13 +416,12 @@ def test_tuning_demo_five_speeds_bounded_actuator():
 
 @pytest.mark.slow
 def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
-    """At the tuning tolerance (rtol 1e-6) forward and reverse mode still agree to 1e-6."""
+    """At the tuning settings (TUNING_SETTINGS) forward and reverse mode still agree to 1e-6."""
     obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1", u_limit=900.0)
     problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
     _, grad, _ = tu.value_and_grad(z, problem)
     dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=jnp.array([1.0, 0.0, 0.0]))
-    _, tangent = jax.jvp(lambda x: tu.objective_value(x, problem, diffrax.ForwardMode()),
-                         (z,), (dz,))
+    _, tangent = jax.jvp(lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,))
     rev = sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
                                              jax.tree_util.tree_leaves(dz), strict=True))
     assert float(tangent) == pytest.approx(float(rev), rel=1e-6)

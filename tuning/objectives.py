@@ -1,9 +1,9 @@
 """Scalar costs of a rollout: peaks, RMS values, the LQR cost, weighted sums, robust versions.
 
-A rollout is one :func:`jaxtrack.solve` of the vehicle along a track at one speed, from rest at
-``s = 0`` to the end of the track (``t1 = L / v``, a traced value, with the same number of saved
-points at every speed). Every metric of :data:`METRICS` is computed from the saved samples in
-two versions:
+A rollout is one :func:`jaxtrack.rollout` of the vehicle along a track at one speed, from rest
+at ``s = 0`` to the end of the track (``t1 = L / v``, a traced value, with the same number of
+saved points at every speed). Every metric of :data:`METRICS` is computed from the saved samples
+in two versions:
 
 * **exact** (reports): the plain maximum over the samples, the RMS, the trapezoidal integral;
 * **smooth** (gradients): the peaks are replaced by a log-sum-exp soft maximum
@@ -22,19 +22,27 @@ An :class:`Objective` is a weighted sum ``sum_k w_k m_k / s_k`` of smooth metric
 normalised by scales ``s_k``, plus penalties (actuator force limit, guide force limit,
 closed-loop spectral abscissa), evaluated at every speed of a set in one vmapped call and
 aggregated by the mean or the (soft) maximum over speeds. Weights, scales, temperatures, limits
-and speeds are array leaves, so one compiled function serves every objective of the same shape.
+and speeds are array leaves, so one compiled function serves every objective of the same shape
+(and the same integration settings, whose substeps :meth:`Objective.create` fixes).
 
-A rollout whose solve fails (``sol.result`` not successful, or a non-finite state) is data, not
-an exception: its states are replaced by zeros before anything is computed from them, its cost
-by :data:`FAIL_COST`, and the caller (:mod:`tuning.tune`) zeroes its gradient.
+A rollout that fails (``Rollout.ok`` false: a non-finite state, a step stiffer than the
+exponential integrator's squaring budget, an adaptive solver's failure) is data, not an
+exception: its states and loads are replaced by zeros before anything is computed from them,
+its cost by :data:`FAIL_COST`, and the caller (:mod:`tuning.tune`) zeroes its gradient.
+
+Integration: :data:`TUNING_SETTINGS` (jaxtrack's exponential integrator on a fixed grid; see
+:func:`tuning_settings` for its step). It is a ``lax.scan``, so reverse mode (``jax.grad``) and
+forward mode (``jax.jvp``) both work as they are; adaptive settings differentiate in the mode
+their ``SolverSettings.adjoint`` names (``"forward"`` for ``jax.jvp``), which the ``adjoint``
+keyword of :func:`rollout_metrics` and its callers overrides.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, NamedTuple
 
-import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -75,12 +83,43 @@ PAPER_Q_DIAG = (1.0, 4.0, 5.0, 1.0)
 PAPER_R = 1e-10
 #: Default speed set of the robust objectives [m/s] (the paper's Figure 5 range).
 DEFAULT_SPEEDS = (12.0, 14.0, 16.0, 18.0, 20.0)
-#: Default integration settings of tuning runs: the step is held by the 3 ms stability cap
-#: for most of a run at rtol 1e-6; peaks agree with the default rtol 1e-8 to ~1e-8 relative
-#: (measured on the short test track: 3585.02779 N against 3585.02781 N).
-TUNING_SETTINGS = jt.SolverSettings(rtol=1e-6, atol=1e-9)
-_SOLVERS = {"kvaerno5": diffrax.Kvaerno5, "kvaerno3": diffrax.Kvaerno3,
-            "tsit5": diffrax.Tsit5, "dopri8": diffrax.Dopri8}
+#: Default integration settings of tuning runs: jaxtrack's exponential integrator (the linear
+#: part exact, fixed grid), its step set when an objective is created (:func:`tuning_settings`:
+#: one step per save interval, halved until at most :data:`MAX_STEP`). Accuracy against a
+#: Dopri8 rtol-1e-12 rollout (atol 1e-14, dtmax 2 ms), as the largest difference of the four
+#: guide-spring forces over the saved samples, passive and with the LQR gain, at 12 and 20 m/s:
+#: short test track (50 m, 101 samples; steps of 42 and 25 ms) 0.045 N at most (0.010 N at
+#: 20 m/s); the 80 m tuning track (201 samples; 33 and 20 ms) 0.011 N; the paper track (201
+#: samples; 50 ms at 12 m/s) 0.032 N. The rollouts' own error estimates
+#: (``Rollout.error_estimate``, reported per speed) were 1.5-4x these, at most 0.12 N.
+#: ``guide_force_tol`` states that accuracy (``jaxtrack.simulate`` with these settings holds its
+#: run to it); the guide-force peaks' soft-maximum temperatures are ~5 N. All at the paper's
+#: preload F_p = 3000 N: below about 2650 N (on the R = 720 m arc) the error is ~5 N at one step
+#: per interval (80 m track, F_p 2000 and 2500 N), 0.1-1.3 N at four, and the estimate says so
+#: (``max_error_estimate_N`` of :func:`report`): the integrator's forcing is evaluated at the
+#: rest state, where those preloads leave a guiding tire off the curved rail.
+TUNING_SETTINGS = jt.SolverSettings(guide_force_tol=0.25)
+#: Largest step [s] of the exponential integrator in tuning runs (:func:`tuning_settings`): at
+#: 60 ms (the paper track at 20 m/s, 201 samples, one step each) the guide forces were 0.11 N
+#: off the reference; at 100 ms (12 m/s) the step exceeds the phi-functions' squaring budget
+#: (balanced 1-norm of h A ~ 140 > 0.5 * 2**8: the linearised model's balanced 1-norm is
+#: 1390-1520 1/s at every speed, passive to three times the LQR gain) and the run fails.
+MAX_STEP = 0.05
+
+
+def tuning_settings(settings, track, speeds, n_save: int):
+    """``settings`` (default :data:`TUNING_SETTINGS`) with the exponential integrator's substeps
+    fixed for rollouts over ``track`` at ``speeds`` [m/s] with ``n_save`` samples: the smallest
+    power of two that keeps the step at the slowest speed at most :data:`MAX_STEP` [s]. Settings
+    that name their substeps, and adaptive settings, are returned unchanged."""
+    settings = TUNING_SETTINGS if settings is None else settings
+    if settings.adaptive or settings.substeps is not None:
+        return settings
+    interval = float(track.length) / float(np.min(speeds)) / (n_save - 1)
+    sub = 1
+    while interval / sub > MAX_STEP * (1 + 1e-12):
+        sub *= 2
+    return dataclasses.replace(settings, substeps=sub)
 
 
 def _short(metric: str) -> str:
@@ -160,45 +199,23 @@ def main_curve_direction(track) -> int:
     return -1 if k[int(np.argmax(np.abs(k)))] < 0 else 1
 
 
-def solve_rollout(model, t1, n_save: int, settings, adjoint=None):
-    """:func:`jaxtrack.solve`, or the same solve with another diffrax ``adjoint``.
-
-    ``jaxtrack.solve`` uses diffrax's default ``RecursiveCheckpointAdjoint`` (reverse mode
-    only). For forward mode (``jax.jvp``) pass ``adjoint=diffrax.ForwardMode()``: the solve is
-    then rebuilt here from the public pieces (vector field, solver name, step cap, the track's
-    jump stations), step for step the same as ``jaxtrack.solve`` (tests/test_tuning.py checks
-    the two agree exactly). TODO(jaxtrack): an ``adjoint`` option of ``SolverSettings``.
-    """
-    if adjoint is None:
-        return jt.solve(model, t1, n_save, settings)
-    ts = jnp.linspace(0.0, 1.0, n_save) * t1
-    b = model.track.segment_boundaries()
-    h = model.track.smoothing / 2
-    # as jaxtrack's jump_times: where the solver steps is not part of the derivative
-    jump_ts = jax.lax.stop_gradient(
-        (jnp.sort(jnp.concatenate([b - h, b + h])) - model.s0) / model.speed)
-    pid = diffrax.PIDController(rtol=settings.rtol, atol=settings.atol, dtmax=settings.max_step)
-    return diffrax.diffeqsolve(
-        diffrax.ODETerm(jt.vector_field), _SOLVERS[settings.solver](), t0=0.0, t1=t1, dt0=1e-3,
-        y0=jnp.zeros(model.n_states), args=model, saveat=diffrax.SaveAt(ts=ts),
-        stepsize_controller=diffrax.ClipStepSizeController(pid, jump_ts=jump_ts),
-        max_steps=settings.max_steps, throw=False, adjoint=adjoint)
-
-
 class Rollout(NamedTuple):
     """The metrics of one rollout (one speed), in the order of :data:`METRICS`.
 
     Attributes:
         exact: exact values (the reports' numbers), shape (n_metrics,).
         smooth: the same with soft maxima for the peaks (what gradients see).
-        ok: whether the solve succeeded with finite states.
-        num_steps: accepted solver steps.
+        ok: whether the rollout succeeded with finite states.
+        num_steps: integration steps.
+        error_estimate: the rollout's estimate of its guide-spring force error [N]
+            (exponential integrator; NaN for the adaptive solvers).
     """
 
     exact: Any
     smooth: Any
     ok: Any
     num_steps: Any
+    error_estimate: Any
 
 
 def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
@@ -210,15 +227,19 @@ def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
     ``temperatures`` (n_metrics,) are the soft-maximum temperatures in each metric's unit;
     ``Q_diag`` (4,) and ``R`` (scalar, ``R I``) weigh the LQR cost; ``direction`` (+1 left,
     -1 right; may be traced) names the inner units: 0 and 2 (the left ones) in a left curve.
+    ``settings``: :class:`jaxtrack.SolverSettings`; ``adjoint`` (``"recursive"``,
+    ``"forward"``, ``"direct"``) overrides its ``adjoint`` (adaptive solvers only; ``"forward"``
+    for ``jax.jvp``); the exponential integrator differentiates in both modes as it is.
     """
     t1 = track.length / speed
     model = jt.Model(vehicle, track, speed, jnp.zeros(()), controller)
-    sol = solve_rollout(model, t1, n_save, settings, adjoint)
-    ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(sol.ys))
-    ys = jnp.where(ok, sol.ys, 0.0)  # a failed solve leaves inf/NaN: never let them through
-    ts = jnp.linspace(0.0, 1.0, n_save) * t1
+    if adjoint is not None and adjoint != settings.adjoint:
+        settings = dataclasses.replace(settings, adjoint=adjoint)
+    r = jt.rollout(model, t1, n_save, settings)
+    ok = r.ok
+    # a failed rollout may leave inf/NaN: never let them through
+    ys, (loads, a_y) = jax.tree.map(lambda x: jnp.where(ok, x, 0.0), (r.ys, r.observed))
     dt = t1 / (n_save - 1)
-    loads, a_y = jax.vmap(jt.outputs, in_axes=(0, 0, None))(ts, ys, model)
 
     T = {name: temperatures[i] for i, name in enumerate(METRICS)}
     y, yaw, yaw_rate = ys[:, 0], ys[:, 2], ys[:, 3]
@@ -259,7 +280,7 @@ def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
     value("actuator_force_rms_N", rms(u))
     value("lqr_cost", _trapezoid(power, dt))
     stack = lambda d: jnp.stack([d[m] for m in METRICS])
-    return Rollout(stack(exact), stack(smooth), ok, sol.stats["num_accepted_steps"])
+    return Rollout(stack(exact), stack(smooth), ok, r.num_steps, r.error_estimate)
 
 
 def closed_loop_abscissa(vehicle, controller, speed):
@@ -355,7 +376,9 @@ class Objective(eqx.Module):
             speeds: speeds [m/s] (one or more; 12-20 m/s is the paper's range).
             aggregate: ``"max"`` (worst speed) or ``"mean"``.
             n_save: saved samples per rollout (peaks are taken over them).
-            settings: :class:`jaxtrack.SolverSettings` (default :data:`TUNING_SETTINGS`).
+            settings: :class:`jaxtrack.SolverSettings` (default :data:`TUNING_SETTINGS`;
+                exponential settings without ``substeps`` get them from
+                :func:`tuning_settings`).
             u_limit: actuator force limit [N] (penalty; inf: none).
             guide_force_limit: guide-spring force limit [N] (penalty; inf: none).
             max_abscissa: required closed-loop spectral abscissa [1/s] (default -0.5: every
@@ -394,7 +417,7 @@ class Objective(eqx.Module):
         return cls(track, f(v), f(w), f(s), f(np.zeros(len(METRICS))), f(T), f(Q_diag), f(R),
                    f(u_limit), f(guide_force_limit), f(max_abscissa), f(penalty_weight),
                    f(speed_temperature), f(main_curve_direction(track)), aggregate,
-                   int(n_save), settings or TUNING_SETTINGS)
+                   int(n_save), tuning_settings(settings, track, v, n_save))
 
     @property
     def terms(self) -> dict[str, float]:
@@ -534,6 +557,13 @@ def evaluate(objective: Objective, vehicle, controller=None) -> dict[str, Any]:
     return report(objective, vehicle, controller, speed_costs(objective, vehicle, controller))
 
 
+def _finite_max(x) -> float | None:
+    """The largest finite entry of ``x`` (None if none: the adaptive solvers' NaN estimates)."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    return float(x.max()) if x.size else None
+
+
 def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str, Any]:
     """The JSON-friendly report of per-speed costs ``sc`` (from :func:`speed_costs`, or the
     tuning loop's own evaluation).
@@ -543,7 +573,9 @@ def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str
     ``worst_over_speeds`` (each metric's largest value over the speeds), ``per_speed`` rows
     and ``stable``: every speed's closed-loop spectral abscissa below ``max_abscissa``,
     recomputed here eagerly with NumPy's ``eigvals`` on the linearisation, independently of
-    the traced value.
+    the traced value; ``max_error_estimate_N``, the largest of the rollouts' error estimates of
+    the guide forces [N] (None for the adaptive solvers; compare it with the settings'
+    ``guide_force_tol``).
     """
     speeds = np.asarray(objective.speeds)
     ex = np.asarray(sc.rollout.exact)
@@ -561,20 +593,22 @@ def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str
                          penalty_guide_force=float(sc.penalty_guide_force[i]),
                          penalty_stability=float(sc.penalty_stability[i]),
                          abscissa_1_s=abscissa[i], num_steps=int(sc.rollout.num_steps[i]),
+                         error_estimate_N=_finite_max(sc.rollout.error_estimate[i]),
                          metrics={m: float(ex[i, j]) for j, m in enumerate(METRICS)}))
     worst = {m: float(ex[:, j].max()) for j, m in enumerate(METRICS)}
     return dict(objective=float(value), objective_exact=exact, terms=objective.terms,
                 aggregate=objective.aggregate, speeds_m_s=speeds.tolist(),
                 all_ok=bool(ok.all()), stable=bool(max(abscissa) < float(objective.max_abscissa)),
                 max_abscissa_1_s=max(abscissa),
+                max_error_estimate_N=_finite_max(sc.rollout.error_estimate),
                 required_abscissa_1_s=float(objective.max_abscissa),
                 u_limit_N=float(objective.u_limit),
                 guide_force_limit_N=float(objective.guide_force_limit),
                 worst_over_speeds=worst, per_speed=rows)
 
 
-__all__ = ["METRICS", "PEAKS", "FAIL_COST", "DEFAULT_SPEEDS", "TUNING_SETTINGS", "Objective",
-           "Rollout", "SpeedCost", "rollout_metrics", "closed_loop_abscissa", "speed_cost",
-           "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report", "smooth_max",
-           "smooth_abs_max", "parse_weights", "metric_name", "solve_rollout",
+__all__ = ["METRICS", "PEAKS", "FAIL_COST", "DEFAULT_SPEEDS", "TUNING_SETTINGS", "MAX_STEP",
+           "Objective", "Rollout", "SpeedCost", "rollout_metrics", "closed_loop_abscissa",
+           "speed_cost", "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report",
+           "smooth_max", "smooth_abs_max", "parse_weights", "metric_name", "tuning_settings",
            "passive_controller", "main_curve_direction"]

@@ -133,8 +133,12 @@ def value_and_grad(z, problem: Problem):
 
 
 def objective_value(z, problem: Problem, adjoint=None):
-    """The plain (unsanitised) objective at ``z``; with ``adjoint=diffrax.ForwardMode()`` it
-    supports ``jax.jvp`` (forward mode), which :func:`value_and_grad` (reverse) does not."""
+    """The plain (unsanitised) objective at ``z``, for ``jax.grad`` and ``jax.jvp``.
+
+    With the exponential integrator (the default) both modes work as they are. With adaptive
+    settings the objective's ``SolverSettings.adjoint`` decides (reverse mode by default);
+    ``adjoint="forward"`` overrides it for ``jax.jvp`` (``"recursive"``, ``"direct"``: reverse).
+    """
     def member(v):
         d = problem.param.decode(z)
         return speed_cost(problem.objective, d.vehicle(problem.vehicle),
@@ -475,7 +479,10 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                       u_limit_N=float(objective.u_limit),
                       guide_force_limit_N=float(objective.guide_force_limit),
                       max_abscissa_1_s=float(objective.max_abscissa),
-                      n_save=objective.n_save, rtol=objective.settings.rtol,
+                      n_save=objective.n_save, solver=objective.settings.solver,
+                      substeps=objective.settings.substeps,
+                      guide_force_tol_N=objective.settings.guide_force_tol,
+                      rtol=objective.settings.rtol,
                       scales=np.asarray(objective.scales).tolist(),
                       offsets=np.asarray(objective.offsets).tolist(),
                       temperatures=np.asarray(objective.temperatures).tolist()),

@@ -60,10 +60,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--lr", type=float, default=0.05, help="Adam step size (default: 0.05)")
     p.add_argument("--n-save", type=int, default=201, metavar="N",
                    help="saved samples per rollout (default: 201)")
-    p.add_argument("--rtol", type=float, default=1e-6, metavar="X",
-                   help="relative tolerance of the solver (default: 1e-6)")
-    p.add_argument("--atol", type=float, default=1e-9, metavar="X",
-                   help="absolute tolerance of the solver (default: 1e-9)")
+    p.add_argument("--solver", default="exponential", metavar="NAME",
+                   help="exponential (default: the linear part exact, fixed grid of steps of "
+                        "at most 50 ms), or an adaptive reference: tsit5, kvaerno5, kvaerno3, "
+                        "dopri8")
+    p.add_argument("--guide-force-tol", type=float, default=None, metavar="N",
+                   help="stated guide-spring force accuracy [N] (default: tuning's, 0.25 N; "
+                        "the adaptive solvers derive rtol/atol from it)")
+    p.add_argument("--rtol", type=float, default=None, metavar="X",
+                   help="adaptive solvers only: relative tolerance (default: from "
+                        "--guide-force-tol)")
+    p.add_argument("--atol", type=float, default=None, metavar="X",
+                   help="adaptive solvers only: absolute tolerance in state units (default: "
+                        "from --guide-force-tol)")
     p.add_argument("--log-every", type=int, default=5, metavar="N",
                    help="progress line every N steps (default: 5)")
     p.add_argument("--identify", action="store_true",
@@ -112,7 +121,11 @@ def run(args: argparse.Namespace) -> int:
         track = jt.Track.from_toml(args.track)
     objective = tuning.Objective.create(
         args.objective, track, _speeds(args.speeds), aggregate=args.aggregate,
-        n_save=args.n_save, settings=jt.SolverSettings(rtol=args.rtol, atol=args.atol),
+        n_save=args.n_save, settings=jt.SolverSettings(
+            solver=args.solver, guide_force_tol=(tuning.TUNING_SETTINGS.guide_force_tol
+                                                 if args.guide_force_tol is None
+                                                 else args.guide_force_tol),
+            rtol=args.rtol, atol=args.atol),
         u_limit=args.u_limit, guide_force_limit=args.guide_force_limit,
         max_abscissa=args.max_abscissa)
     result = tuning.tune(objective, vary=args.vary, vehicle=vehicle, K0=args.start,
