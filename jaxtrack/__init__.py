@@ -31,9 +31,12 @@ from ._guidance import lqr_gain as lqr_gain
 from ._guidance import paper_controller as paper_controller
 from ._guidance import paper_gain as paper_gain
 from ._guidance import side_by_side as side_by_side
+from ._io import OutputDir as OutputDir
 from ._io import read_csv as read_csv
+from ._io import save_figure as save_figure
 from ._io import write_csv as write_csv
 from ._io import write_json as write_json
+from ._io import write_text as write_text
 from ._linear import ConstantTrack as ConstantTrack
 from ._linear import Modes as Modes
 from ._linear import StateSpace as StateSpace

@@ -20,6 +20,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
+from jaxtrack._io import save_figure
+
 Columns = dict[str, np.ndarray]
 
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
@@ -36,10 +38,8 @@ def _new_figure(width: float, height: float) -> Figure:
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    """Write the figure atomically (temporary file renamed into place, jaxtrack._io)."""
+    return save_figure(fig, path, dpi=DPI)
 
 
 # ------------------------------------------------------------------------------ sections

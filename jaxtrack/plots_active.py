@@ -15,6 +15,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from jaxtrack._io import save_figure
+
 Columns = dict[str, np.ndarray]
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 STYLES = ({"color": "0.25", "lw": 1.6}, {"color": "tab:red", "lw": 1.4},
@@ -43,9 +45,8 @@ def _shade_curve(ax, cols: Columns) -> None:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    return path
+    """Write the figure atomically (temporary file renamed into place, jaxtrack._io)."""
+    return save_figure(fig, path)
 
 
 def _time_plot(runs: Mapping[str, Columns], key: str, scale: float, ylabel: str, title: str,

@@ -13,6 +13,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from jaxtrack._io import save_figure
+
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")
 UNIT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
@@ -94,10 +96,7 @@ def plot_effect(result, axis: str, path: str | Path, *, title: str | None = None
     failed = int(np.sum(result.failed))
     note = f" ({failed} failed runs not drawn)" if failed else ""
     fig.suptitle((title or f"Effect of {axis}") + note, fontsize=10)
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    return save_figure(fig, path, dpi=DPI)  # atomic: temporary file renamed into place
 
 
 # The paper's figures: study name -> (axis, file name, title).
@@ -150,7 +149,4 @@ def plot_speed_cant(results: dict, directory: str | Path, paper: tuple = (0.05, 
     ax.set_title("Lateral acceleration against speed: cant and the paper's values", fontsize=9)
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(fontsize=6.5)
-    path = Path(directory) / "speed_cant_check.png"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=DPI)
-    return path
+    return save_figure(fig, Path(directory) / "speed_cant_check.png", dpi=DPI)
