@@ -269,7 +269,7 @@ def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale
     param = Parametrization(f(K0), f(K_scale), f(lo), f(hi), f(base),
                             f(1.0 if "K" in vary else 0.0),
                             f([1.0 if n in vary else 0.0 for n in PHYSICAL]), vary)
-    template = jt.Controller(K0, u_max=u_max, tau=tau, lag=bool(tau > 0))
+    template = jt.Controller(K0, u_max=u_max, tau=tau, lag=bool(tau != 0))  # tau < 0: error
     z0 = param.encode(Design(f(K0), *(f(x) for x in base)))
     return Problem(param, objective, vehicle, template), z0
 
@@ -316,20 +316,27 @@ class TuneResult:
         return "\n".join(lines)
 
     def save(self, out: str | Path) -> None:
-        """Write ``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml``."""
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+        """Write ``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml``.
+
+        The four files replace the previous result in ``out`` as a set
+        (:class:`jaxtrack.OutputDir`: written aside, renamed into place at the end).
+        """
+        with jt.OutputDir(out, option="out", command="tuning.TuneResult.save") as od:
+            self.write_to(od)
+
+    def write_to(self, od) -> None:
+        """Write the four files of :meth:`save` into an open :class:`jaxtrack.OutputDir`."""
         if self.history:
             cols = {k: np.array([float(r[k]) for r in self.history]) for k in self.history[0]}
-            jt.write_csv(out / "history.csv", cols)
-        jt.write_json(out / "history.json", self.history)
-        jt.write_json(out / "result.json", dict(
+            jt.write_csv(od / "history.csv", cols)
+        jt.write_json(od / "history.json", self.history)
+        jt.write_json(od / "result.json", dict(
             design=self.design.as_dict(), controller=dict(
                 K=np.asarray(self.controller.K).tolist(), u_max=float(self.controller.u_max),
                 tau=float(self.controller.tau), lag=bool(self.controller.lag)),
             vehicle=self.vehicle.as_floats(), initial=self.initial, final=self.final,
             config=self.config))
-        (out / "vehicle.toml").write_text(self.vehicle.to_toml())
+        jt.write_text(od / "vehicle.toml", self.vehicle.to_toml())
 
 
 def load_result(path: str | Path) -> TuneResult:
@@ -404,7 +411,8 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
             (:meth:`Objective.normalized`), so the starting objective is about ``sum w``.
         u_max: hard actuator saturation of the tuned controller [N] (inf: none; the
             objective's ``u_limit`` is the smooth penalty).
-        tau: actuator time constant [s] (> 0 adds the lag).
+        tau: actuator time constant [s] (0: no lag; > 0 adds the lag; negative or
+            NaN is refused).
         on_failure: ``"revert"`` (when any speed fails: return to the best point, restart the
             optimiser's state and halve its steps from then on) or ``"continue"``.
         log: stream for the progress lines (default: ``sys.stderr`` at the time of the call).

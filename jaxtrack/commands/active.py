@@ -11,8 +11,8 @@ actuator forces.
 from __future__ import annotations
 
 import argparse
+import math
 import time
-from pathlib import Path
 from typing import Any
 
 CONTROLLERS = ("none", "lqr", "paper")
@@ -48,21 +48,54 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="first-order actuator time constant [s] (default: 0, no lag)")
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """Refuse bad controller options before any work (each error names the option and unit)."""
+    from jaxtrack.commands._args import positive
+
+    kind = args.controller
+    if args.q is not None:
+        if kind != "lqr":
+            raise ValueError(f"--q applies to --controller lqr only (got --controller {kind})")
+        if len(args.q) != 4:
+            raise ValueError(f"--q needs 4 weights (y_b, dy_b, phi_b, dphi_b), got "
+                             f"{len(args.q)}: {','.join(f'{x:g}' for x in args.q)}")
+        if not all(math.isfinite(x) and x >= 0 for x in args.q):
+            raise ValueError(f"--q {','.join(f'{x:g}' for x in args.q)}: the weights on "
+                             "[y_b, dy_b, phi_b, dphi_b] (1/m^2, s^2/m^2, 1/rad^2, s^2/rad^2) "
+                             "must be finite and >= 0")
+    if args.r is not None:
+        if kind != "lqr":
+            raise ValueError(f"--r applies to --controller lqr only (got --controller {kind})")
+        positive("--r", args.r, "1/N^2", "the LQR input weight (R = r I)")
+    if not (args.u_max > 0):  # inf (the default) means no limit
+        raise ValueError(f"--u-max {args.u_max!r} N: the actuator force limit must be positive "
+                         "(omit it for no limit)")
+    if not (math.isfinite(args.tau) and args.tau >= 0):
+        raise ValueError(f"--tau {args.tau!r} s: the actuator time constant must be 0 (no lag) "
+                         "or positive and finite")
+    if kind == "none" and (args.tau != 0 or math.isfinite(args.u_max)):
+        given = "--tau" if args.tau != 0 else "--u-max"
+        raise ValueError(f"{given} applies to an active run: add --controller lqr or paper")
+
+
 def make_controller(args: argparse.Namespace, vehicle, speed: float):
     """The :class:`~jaxtrack.Controller` the options ask for (None: passive)."""
     import jaxtrack as jt
     from jaxtrack._guidance import PAPER_Q_DIAG, PAPER_R
 
+    check_arguments(args)
     if args.controller == "none":
         return None
     if args.controller == "paper":
         return jt.paper_controller(u_max=args.u_max, tau=args.tau)
     q = PAPER_Q_DIAG if args.q is None else args.q
-    if len(q) != 4:
-        raise ValueError(f"--q needs 4 weights (y_b, dy_b, phi_b, dphi_b), got {len(q)}")
     r = PAPER_R if args.r is None else args.r
-    return jt.lqr_controller(vehicle, speed, q, r, model=args.lqr_model, u_max=args.u_max,
-                             tau=args.tau)
+    try:
+        return jt.lqr_controller(vehicle, speed, q, r, model=args.lqr_model, u_max=args.u_max,
+                                 tau=args.tau)
+    except (ValueError, RuntimeError) as e:
+        raise ValueError(f"--controller lqr (--q {','.join(f'{x:g}' for x in q)}, --r {r:g}, "
+                         f"--lqr-model {args.lqr_model}): {e}") from None
 
 
 def describe(args: argparse.Namespace, controller) -> dict[str, Any]:
@@ -74,29 +107,29 @@ def describe(args: argparse.Namespace, controller) -> dict[str, Any]:
             "u_max_N": float(args.u_max), "tau_s": float(args.tau), "lag": controller.lag}
 
 
-def run_active(args: argparse.Namespace, vehicle, track, settings, passive, out: Path,
-               *, plots: bool = True) -> tuple[list[str], dict[str, Any] | None]:
-    """Simulate the active case next to ``passive``; write the comparison files.
+def run_active(args: argparse.Namespace, controller, vehicle, track, settings, passive,
+               out, *, plots: bool = True) -> tuple[list[str], dict[str, Any] | None]:
+    """Simulate the active case next to ``passive``; write the comparison files into ``out``
+    (a :class:`~jaxtrack.OutputDir`, so they are committed with the passive run's).
 
-    Returns ``(file names written, summary dict)``, or ``([], None)`` without a controller.
+    ``controller`` comes from :func:`make_controller`, called before the passive run. Returns
+    ``(file names written, summary dict)``, or ``([], None)`` without a controller.
     """
     import jaxtrack as jt
 
-    controller = make_controller(args, vehicle, args.speed)
     if controller is None:
         return [], None
     t0 = time.perf_counter()
     active = jt.simulate(vehicle, track, args.speed, controller=controller,
                          dt_save=args.dt_save, settings=settings)
     wall = time.perf_counter() - t0
-    out.mkdir(parents=True, exist_ok=True)
     jt.write_csv(out / "active_vs_passive.csv", jt.side_by_side(passive, active))
     written = ["active_vs_passive.csv"]
     if plots:
         from jaxtrack import plots_active
 
         runs = {"passive": passive.columns(), f"active ({args.controller})": active.columns()}
-        written += [p.name for p in plots_active.plot_active(runs, out)]
+        written += [out.relative(p) for p in plots_active.plot_active(runs, out.stage)]
     from jaxtrack._reproduce import simulation_table
 
     table = simulation_table({"passive": passive, "active": active})

@@ -73,8 +73,11 @@ def format_tables(result: dict[str, Any], speed: float) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the ``modes`` command; returns the exit status."""
     import jaxtrack as jt
+    from jaxtrack.commands import _args
 
-    vehicle = jt.VehicleParams.from_toml(args.vehicle) if args.vehicle else jt.VehicleParams()
+    _args.positive("--speed", args.speed, "m/s")
+    vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
+               if args.vehicle else jt.VehicleParams())
     result = analyse(vehicle, args.speed, tuple(args.gain))
     if args.json:
         print(json.dumps({"speed_m_s": args.speed, "models": result}, indent=2))

@@ -50,46 +50,52 @@ def simulate_runs(vehicle, speed: float, dt_save: float = 0.01):
 
 
 def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool = True,
-                 timeseries: bool = True) -> dict[str, Any]:
-    """Compute the report and write it to ``out``; returns the report dict."""
+                 timeseries: bool = True, option: str = "out") -> dict[str, Any]:
+    """Compute the report and write it to ``out``; returns the report dict.
+
+    ``out`` is opened as a :class:`~jaxtrack.OutputDir` first (a bad directory fails before
+    the work, naming ``option``); the files replace the previous run's as a set at the end.
+    """
     import jaxtrack as jt
     from jaxtrack._reproduce import render_markdown, reproduce
 
     vehicle = vehicle or jt.VehicleParams.paper()
-    out.mkdir(parents=True, exist_ok=True)
-    runs = simulate_runs(vehicle, speed) if simulate else None
-    rep = reproduce(vehicle, speed, runs=runs)
-    figures = {}
-    files = ["reproduction.md", "reproduction.json"]
-    if runs:
-        from jaxtrack import plots_active
+    with jt.OutputDir(out, option=option, command="jaxtrack reproduce") as od:
+        runs = simulate_runs(vehicle, speed) if simulate else None
+        rep = reproduce(vehicle, speed, runs=runs)
+        figures = {}
+        files = ["reproduction.md", "reproduction.json"]
+        if runs:
+            from jaxtrack import plots_active
 
-        cols = {k: v.columns() for k, v in runs.items()}
-        paths = plots_active.plot_active(cols, out / "figures", "reproduction_")
-        captions = ("Figure 9: body lateral displacement, passive and active",
-                    "Figure 10: body yaw angle, passive and active",
-                    "Figure 11: front inner guide force (spring; dashed: spring + actuator)",
-                    "Actuator forces of the two active runs")
-        figures = {c: p.relative_to(out).as_posix() for c, p in zip(captions, paths,
-                                                                   strict=True)}
-        files += list(figures.values())
-        if timeseries:  # passive and active (printed K) side by side
-            labels = list(runs)
-            jt.write_csv(out / "reproduction_timeseries.csv",
-                         jt.side_by_side(runs[labels[0]], runs[labels[1]]))
-            files.append("reproduction_timeseries.csv")
-    rep["files"] = files
-    rep["command"] = ("jaxtrack reproduce" + ("" if simulate else " --no-sim")
-                      + ("" if timeseries else " --no-timeseries"))
-    (out / "reproduction.md").write_text(render_markdown(rep, figures) + "\n")
-    jt.write_json(out / "reproduction.json", rep)
+            cols = {k: v.columns() for k, v in runs.items()}
+            paths = plots_active.plot_active(cols, od / "figures", "reproduction_")
+            captions = ("Figure 9: body lateral displacement, passive and active",
+                        "Figure 10: body yaw angle, passive and active",
+                        "Figure 11: front inner guide force (spring; dashed: spring + actuator)",
+                        "Actuator forces of the two active runs")
+            figures = {c: od.relative(p) for c, p in zip(captions, paths, strict=True)}
+            files += list(figures.values())
+            if timeseries:  # passive and active (printed K) side by side
+                labels = list(runs)
+                jt.write_csv(od / "reproduction_timeseries.csv",
+                             jt.side_by_side(runs[labels[0]], runs[labels[1]]))
+                files.append("reproduction_timeseries.csv")
+        rep["files"] = files
+        rep["command"] = ("jaxtrack reproduce" + ("" if simulate else " --no-sim")
+                          + ("" if timeseries else " --no-timeseries"))
+        jt.write_text(od / "reproduction.md", render_markdown(rep, figures) + "\n")
+        jt.write_json(od / "reproduction.json", rep)
     return rep
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the ``reproduce`` command; returns the exit status."""
+    from jaxtrack.commands import _args
+
+    _args.positive("--speed", args.speed, "m/s")
     rep = write_report(args.out, speed=args.speed, simulate=not args.no_sim,
-                       timeseries=not args.no_timeseries)
+                       timeseries=not args.no_timeseries, option="--out")
     if args.json:
         print(json.dumps(json.loads((args.out / "reproduction.json").read_text()), indent=2))
         return 0

@@ -9,11 +9,8 @@ from __future__ import annotations
 import argparse
 import math
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
-
-T = TypeVar("T")
+from typing import Any
 
 # Columns of the summary table: (column, label, scale, unit shown).
 TABLE = [
@@ -67,16 +64,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _load(option: str, loader: Callable[[Path], T], path: Path) -> T:
-    """Load a file, making every ValueError name the option and the file."""
-    try:
-        return loader(path)
-    except ValueError as e:
-        msg = str(e)
-        named = msg.startswith(str(path))  # the library's message may name the file already
-        raise ValueError(f"{option} {msg}" if named else f"{option} {path}: {msg}") from None
-
-
 def steady_analytic(speed: float, curvature: float, cant: float, g: float) -> float:
     r"""Quasi-static lateral acceleration on a canted curve, ``v^2/R cos(theta) - g sin(theta)``.
 
@@ -86,77 +73,137 @@ def steady_analytic(speed: float, curvature: float, cant: float, g: float) -> fl
     return speed**2 * curvature * math.cos(cant) - g * math.sin(cant)
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run the ``simulate`` command; returns the exit status."""
-    import jaxtrack as jt
+def steady_design(track, s0: float, s1: float) -> dict[str, Any]:
+    """The designed segment(s) under the steady window ``s0 .. s1`` [m] (from the track's
+    segment list, not from the simulated curvature): ``{"segment": i, "type": ..., ...}`` with
+    the segment's TOML fields (an arc has ``radius_m``, ``cant_m``), or ``{"segments": [...]}``
+    when the window spans several."""
+    import numpy as np
 
-    vehicle = (_load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
+    starts = np.asarray(track.s_start, float)
+    i0, i1 = (int(np.clip(np.searchsorted(starts, x, side="right") - 1, 0, len(starts) - 1))
+              for x in (s0, s1))
+    segs = track.to_dict()["segment"]
+    if i0 == i1:
+        return {"segment": i0, **segs[i0]}
+    return {"segments": list(range(i0, i1 + 1))}
+
+
+def check_arguments(args: argparse.Namespace) -> None:
+    """The value checks of ``simulate`` (before any file is read or any work starts)."""
+    from jaxtrack.commands import _args, active
+
+    _args.positive("--speed", args.speed, "m/s")
+    _args.positive("--dt-save", args.dt_save, "s")
+    _args.positive("--guide-force-tol", args.guide_force_tol, "N")
+    if args.rtol is not None:  # adaptive solvers only; default from --guide-force-tol
+        _args.fraction("--rtol", args.rtol)
+    active.check_arguments(args)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``simulate`` command; returns the exit status.
+
+    Everything that can be refused is checked before the first simulation: the values, the
+    files (``--vehicle``, ``--track``), the solver, the controller (designed here) and the
+    output directory (opened here, see :class:`jaxtrack.OutputDir`). The outputs are written
+    aside and replace the previous run's in ``--out`` as a set when the run has succeeded.
+    """
+    import numpy as np
+
+    import jaxtrack as jt
+    from jaxtrack.commands import _args, active
+
+    check_arguments(args)
+    vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
                if args.vehicle else jt.VehicleParams.paper())
-    track = _load("--track", jt.Track.from_toml, args.track) if args.track else jt.Track.paper()
+    track = (_args.load("--track", jt.Track.from_toml, args.track) if args.track
+             else jt.Track.paper())
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
                                  rtol=args.rtol)
+    controller = active.make_controller(args, vehicle, args.speed)
 
-    t0 = time.perf_counter()
-    traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save, settings=settings)
-    traj.t.block_until_ready()
-    wall = {"first_run_s": time.perf_counter() - t0, "cached_run_s": None}
-    if int(traj.num_steps) <= RERUN_MAX_STEPS:
+    with jt.OutputDir(args.out, option="--out", command="jaxtrack simulate") as out:
         t0 = time.perf_counter()
-        jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save,
-                    settings=settings).t.block_until_ready()
-        wall["cached_run_s"] = time.perf_counter() - t0
+        traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save, settings=settings)
+        traj.t.block_until_ready()
+        wall = {"first_run_s": time.perf_counter() - t0, "cached_run_s": None}
+        if int(traj.num_steps) <= RERUN_MAX_STEPS:
+            t0 = time.perf_counter()
+            jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save,
+                        settings=settings).t.block_until_ready()
+            wall["cached_run_s"] = time.perf_counter() - t0
 
-    columns = traj.columns()
-    summary = traj.summary()
-    q = summary["quantities"]
-    analytic = steady_analytic(float(args.speed), q["curvature_1_m"]["steady"],
-                               q["cant_rad"]["steady"], float(vehicle.g))
-    summary["analytic_steady_lat_accel_m_s2"] = analytic
-    summary["run"] = {
-        "command": "jaxtrack simulate",
-        "speed_m_s": float(args.speed),
-        "dt_save_s": float(args.dt_save),
-        "vehicle_file": str(args.vehicle) if args.vehicle else None,
-        "track_file": str(args.track) if args.track else None,
-        "vehicle": vehicle.as_floats(),
-        "track": track.to_dict(),
-        "solver": {"solver": settings.solver, "guide_force_tol_N": settings.guide_force_tol,
-                   "rtol": settings.rtol, "atol": settings.atol, "max_steps": settings.max_steps,
-                   "dtmax": settings.dtmax, "integration": traj.integration},
-        "jaxtrack_version": jt.__version__,
-        "wall_time_s": wall,
-    }
+        columns = traj.columns()
+        summary = traj.summary()
+        q = summary["quantities"]
+        analytic = steady_analytic(float(args.speed), q["curvature_1_m"]["steady"],
+                                   q["cant_rad"]["steady"], float(vehicle.g))
+        summary["analytic_steady_lat_accel_m_s2"] = analytic
+        s_win = np.interp(summary["steady_window_s"], columns["t_s"], columns["s_m"])
+        summary["steady_design"] = steady_design(track, *(float(x) for x in s_win))
+        summary["run"] = {
+            "command": "jaxtrack simulate",
+            "speed_m_s": float(args.speed),
+            "dt_save_s": float(args.dt_save),
+            "vehicle_file": str(args.vehicle) if args.vehicle else None,
+            "track_file": str(args.track) if args.track else None,
+            "vehicle": vehicle.as_floats(),
+            "track": track.to_dict(),
+            "solver": {"solver": settings.solver, "guide_force_tol_N": settings.guide_force_tol,
+                       "rtol": settings.rtol, "atol": settings.atol,
+                       "max_steps": settings.max_steps, "dtmax": settings.dtmax,
+                       "integration": traj.integration},
+            "jaxtrack_version": jt.__version__,
+            "wall_time_s": wall,
+        }
 
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
-    jt.write_csv(out / "timeseries.csv", columns)
-    (out / "vehicle.toml").write_text(vehicle.to_toml())
-    written = ["timeseries.csv", "summary.json", "vehicle.toml"]
-    if not args.no_plots:
-        from jaxtrack import plots
+        jt.write_csv(out / "timeseries.csv", columns)
+        jt.write_text(out / "vehicle.toml", vehicle.to_toml())
+        written = ["timeseries.csv", "summary.json", "vehicle.toml"]
+        if not args.no_plots:
+            from jaxtrack import plots
 
-        t0 = time.perf_counter()
-        paths = [plots.plot_track(track, out / "figure2_track.png")]
-        paths += plots.plot_figure3(columns, out / "figure3", preload=float(vehicle.F_p),
-                                    g=float(vehicle.g))
-        wall["plots_s"] = time.perf_counter() - t0
-        written += [p.name for p in paths]
-    # Active guidance (--controller): the active run beside this passive one.
-    from jaxtrack.commands import active
-
-    files, active_summary = active.run_active(args, vehicle, track, settings, traj, out,
-                                              plots=not args.no_plots)
-    written += files
-    if active_summary is not None:
-        summary["active"] = active_summary
-    summary["run"]["files"] = written
-    jt.write_json(out / "summary.json", summary)
+            t0 = time.perf_counter()
+            paths = [plots.plot_track(track, out / "figure2_track.png")]
+            paths += plots.plot_figure3(columns, out / "figure3", preload=float(vehicle.F_p),
+                                        g=float(vehicle.g))
+            wall["plots_s"] = time.perf_counter() - t0
+            written += [out.relative(p) for p in paths]
+        # Active guidance (--controller): the active run beside this passive one.
+        files, active_summary = active.run_active(args, controller, vehicle, track, settings,
+                                                  traj, out, plots=not args.no_plots)
+        written += files
+        if active_summary is not None:
+            summary["active"] = active_summary
+        summary["run"]["files"] = written
+        jt.write_json(out / "summary.json", summary)
 
     print(format_table(summary))
     if active_summary is not None:
         print(active.format_comparison(active_summary))
-    print(f"wrote {len(written)} files to {out}/: {', '.join(written)}")
+    print(f"wrote {len(written)} files to {args.out}/: {', '.join(written)}")
     return 0
+
+
+def _radius_text(summary: dict[str, Any]) -> str:
+    """The steady window's curve as designed (the track's segment, not the simulation)."""
+    d = summary.get("steady_design", {})
+    k = summary["quantities"]["curvature_1_m"]["steady"]
+    if "segment" not in d:
+        if "segments" in d:
+            return f"segments {d['segments'][0]}..{d['segments'][-1]}"
+        return f"R = {1 / abs(k):.6g} m" if k else "straight"
+    i, kind = d["segment"], d["type"]
+    if kind == "straight":
+        return f"straight (segment[{i}])"
+    if kind == "transition":
+        return f"{d.get('kind', 'cubic_parabola')} transition (segment[{i}])"
+    text = f"R = {d['radius_m']:.6g} m (designed arc, segment[{i}])"
+    if abs(abs(k) * d["radius_m"] - 1) > 1e-3:  # the simulated curvature should agree
+        text += (f"; the steady curvature {k:.6g} 1/m differs from the design by "
+                 f"{100 * (abs(k) * d['radius_m'] - 1):+.2f} %")
+    return text
 
 
 def format_table(summary: dict[str, Any]) -> str:
@@ -165,8 +212,8 @@ def format_table(summary: dict[str, Any]) -> str:
     q = summary["quantities"]
     wall = run_["wall_time_s"]
     w0, w1 = wall["first_run_s"], wall["cached_run_s"]
-    k, th = q["curvature_1_m"]["steady"], q["cant_rad"]["steady"]
-    radius = f"R = {1 / abs(k):.6g} m" if k else "straight"
+    th = q["cant_rad"]["steady"]
+    radius = _radius_text(summary)
     lines = [
         f"jaxtrack simulate: v = {run_['speed_m_s']:g} m/s, track {run_['track']['name']!r} "
         f"({summary['direction']} curve), solver {run_['solver']['integration']['solver']}, "

@@ -11,6 +11,7 @@ reproduction report (``--report``, default ``DIR/reproduction_sweeps.md``, with 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import time
 from pathlib import Path
@@ -88,9 +89,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _inputs(args):
     import jaxtrack as jt
+    from jaxtrack.commands._args import load
 
-    vehicle = jt.VehicleParams.from_toml(args.vehicle) if args.vehicle else None
-    track = jt.Track.from_toml(args.track) if args.track else None
+    vehicle = load("--vehicle", jt.VehicleParams.from_toml, args.vehicle) if args.vehicle else None
+    track = load("--track", jt.Track.from_toml, args.track) if args.track else None
     return vehicle, track
 
 
@@ -109,24 +111,29 @@ def run(args: argparse.Namespace) -> int:
         return run_paper_study(args)
     import jaxtrack as jt
 
+    if args.report is not None:
+        raise ValueError(f"--report {args.report}: only with --study paper")
     grid = dict(parse_param(t) for t in args.param)
     speeds = parse_values(args.speeds, "--speeds")
     vehicle, track = _inputs(args)
-    res = jt.sweep(vehicle, track, speeds=speeds, histories=args.histories, **grid,
-                   **_options(args))
-    paths = res.save(args.out)
-    if not args.no_plots:
-        from jaxtrack import plots_sweep
+    with jt.OutputDir(args.out, option="--out", command="jaxtrack sweep") as out:
+        res = jt.sweep(vehicle, track, speeds=speeds, histories=args.histories, **grid,
+                       **_options(args))
+        paths = res.save(out.stage)
+        if not args.no_plots:
+            from jaxtrack import plots_sweep
 
-        varying = [n for n, v in res.axes.items() if len(v) > 1]
-        for axis in varying:
-            sub = res
-            for other in varying:  # the other axes at their middle value, if more than two
-                if other != axis and len(varying) > 2:
-                    sub = sub.sel(**{other: float(res.axes[other][len(res.axes[other]) // 2])})
-            paths.append(plots_sweep.plot_effect(sub, axis, args.out / f"effect_{axis}.png"))
+            varying = [n for n, v in res.axes.items() if len(v) > 1]
+            for axis in varying:
+                sub = res
+                for other in varying:  # the other axes at their middle value, if more than two
+                    if other != axis and len(varying) > 2:
+                        sub = sub.sel(**{other: float(res.axes[other][len(res.axes[other])
+                                                                      // 2])})
+                paths.append(plots_sweep.plot_effect(sub, axis, out / f"effect_{axis}.png"))
+        names = [out.relative(p) for p in paths]
     print(format_table(res))
-    print(f"wrote {len(paths)} files to {args.out}/: {', '.join(p.name for p in paths)}")
+    print(f"wrote {len(names)} files to {args.out}/: {', '.join(names)}")
     return 0
 
 
@@ -205,14 +212,47 @@ def _pct(a: float, b: float) -> float:
 
 
 def run_paper_study(args: argparse.Namespace) -> int:
-    """The four studies of section 3, their figures and the reproduction report."""
-    import jaxtrack as jt
-    from jaxtrack._track import PAPER_CANT_BASE
+    """The four studies of section 3, their figures and the reproduction report.
 
+    The report path and ``--out`` are checked and opened before the first sweep; the results
+    replace the previous run's as a set (:class:`jaxtrack.OutputDir`), and so do the report
+    and its JSON twin.
+    """
+    import jaxtrack as jt
+    from jaxtrack.commands._args import report_paths
+
+    if args.param:
+        raise ValueError(f"--param {args.param[0]}: --study paper runs its own grids; drop "
+                         "--param (or --study)")
     vehicle, track = _inputs(args)
     vehicle = vehicle or jt.VehicleParams.paper()
     track = track or jt.Track.paper()
     opts = _options(args)
+    out: Path = args.out
+    report, twin = report_paths("--report", args.report or out / "reproduction_sweeps.md")
+    with contextlib.ExitStack() as stack:
+        od = stack.enter_context(jt.OutputDir(out, option="--out",
+                                              command="jaxtrack sweep --study paper"))
+        try:  # the report inside --out is part of its set; elsewhere it is a set of its own
+            rel = report.resolve().relative_to(out.resolve())
+            rd, report_staged = od, od / rel
+        except ValueError:
+            rd = jt.OutputDir(report.parent, option="--report", name=f"report-{report.stem}",
+                              command="jaxtrack sweep --study paper")
+            report_staged = rd / report.name
+        if rd is not od:  # entered last, so committed first; if that fails, the results
+            # are aborted too (the report describes them)
+            stack.enter_context(rd)
+        _paper_study(args, vehicle, track, opts, od, report_staged)
+    print(f"wrote {report} and {twin}; results and figures in {out}/")
+    return 0
+
+
+def _paper_study(args, vehicle, track, opts, od, report_staged: Path) -> None:
+    """The work of :func:`run_paper_study`, writing into the open output set(s)."""
+    import jaxtrack as jt
+    from jaxtrack._track import PAPER_CANT_BASE
+
     out: Path = args.out
     timings: dict[str, float] = {}
     results: dict[str, Any] = {}
@@ -221,7 +261,7 @@ def run_paper_study(args: argparse.Namespace) -> int:
         t0 = time.perf_counter()
         res = jt.sweep(vehicle, track, **kw, **opts)
         timings[key] = time.perf_counter() - t0
-        res.save(out / key)
+        res.save(od / key)
         results[key] = res
         return res
 
@@ -242,17 +282,18 @@ def run_paper_study(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     sp_alt = jt.sweep(vehicle, alt, speeds=SPEEDS, **opts)
     timings["speed_alt_cant"] = time.perf_counter() - t0
-    sp_alt.save(out / "speed_alt_cant")
+    sp_alt.save(od / "speed_alt_cant")
 
     figures: list[str] = []
     if not args.no_plots:
         from jaxtrack import plots_sweep
 
-        figures = [str(p) for p in plots_sweep.plot_paper_studies(results, out)]
-        figures.append(str(plots_sweep.plot_speed_cant(
+        paths = plots_sweep.plot_paper_studies(results, od.stage)
+        paths.append(plots_sweep.plot_speed_cant(
             {f"cant {math.degrees(theta0):.2f} deg (paper)": (sp, theta0, radius),
              f"cant {need['theta_deg_at_R']:.2f} deg": (sp_alt, math.radians(
-                 need["theta_deg_at_R"]), radius)}, out)))
+                 need["theta_deg_at_R"]), radius)}, od.stage))
+        figures = [str(od.final(p)) for p in paths]  # where they are after the commit
 
     numbers = _numbers(kg, sp, results["l_x"], results["l_x_tied"], results["F_p"], sp_alt,
                        theta0, radius, need, cant_m)
@@ -265,12 +306,8 @@ def run_paper_study(args: argparse.Namespace) -> int:
                                                         "chunk_size", "devices", "compile_s",
                                                         "run_s")}
                              for k, r in results.items()}
-    report = args.report or out / "reproduction_sweeps.md"
-    jt.write_json(report.with_suffix(".json"), numbers)
-    report.parent.mkdir(parents=True, exist_ok=True)
-    report.write_text(render_report(numbers, out))
-    print(f"wrote {report} and {report.with_suffix('.json')}; results and figures in {out}/")
-    return 0
+    jt.write_json(report_staged.with_suffix(".json"), numbers)
+    jt.write_text(report_staged, render_report(numbers, out))
 
 
 def _row(res, i) -> dict[str, float]:

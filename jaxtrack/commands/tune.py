@@ -84,41 +84,67 @@ def short_track():
 
 def _speeds(text: str) -> list[float]:
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
+        speeds = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise ValueError(f"--speeds {text!r}: give comma-separated speeds in m/s") from None
+    if not speeds or not all(math.isfinite(v) and v > 0 for v in speeds):
+        raise ValueError(f"--speeds {text!r}: give positive, finite speeds in m/s")
+    return speeds
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ``tune`` command; returns the exit status."""
-    import jaxtrack as jt
-    import tuning
-    from tuning import identify
+    """Run the ``tune`` command; returns the exit status.
 
-    vehicle = jt.VehicleParams.from_toml(args.vehicle) if args.vehicle else None
+    The options, the files and the output directory are checked before the first rollout;
+    the results replace the previous run's in ``--out`` as a set (:class:`jaxtrack.OutputDir`).
+    """
+    import jaxtrack as jt
+    from jaxtrack.commands import _args
+
+    vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
+               if args.vehicle else None)
     if args.identify:
-        out = args.identified_out or identify.IDENTIFIED_JSON
+        from tuning import identify
+
+        out = _args.out_file("--identified-out", args.identified_out or
+                             identify.IDENTIFIED_JSON)
         data = identify.identify_all(out, vehicle=vehicle)
         print(format_identified(data))
         print(f"wrote {out}")
         return 0
+    import tuning
+
     if args.steps < 0:
         raise ValueError(f"--steps {args.steps} must be >= 0")
+    _args.at_least("--n-save", args.n_save, 2, "the number of saved samples")
+    _args.at_least("--log-every", args.log_every, 0, "the progress interval (steps)")
+    _args.fraction("--rtol", args.rtol)
+    _args.positive("--atol", args.atol, "", "the absolute tolerance (state units)")
+    _args.positive("--lr", args.lr, "", "the Adam step size")
+    for option, value in (("--u-limit", args.u_limit),
+                          ("--guide-force-limit", args.guide_force_limit)):
+        if not value > 0:
+            raise ValueError(f"{option} {value!r} N: must be positive (omit it for no limit)")
+    if not math.isfinite(args.max_abscissa):
+        raise ValueError(f"--max-abscissa {args.max_abscissa!r} 1/s: must be finite")
+    speeds = _speeds(args.speeds)
     if args.track == "short":
         track = short_track()
     elif args.track == "paper":
         track = jt.Track.paper()
     else:
-        track = jt.Track.from_toml(args.track)
-    objective = tuning.Objective.create(
-        args.objective, track, _speeds(args.speeds), aggregate=args.aggregate,
-        n_save=args.n_save, settings=jt.SolverSettings(rtol=args.rtol, atol=args.atol),
-        u_limit=args.u_limit, guide_force_limit=args.guide_force_limit,
-        max_abscissa=args.max_abscissa)
-    result = tuning.tune(objective, vary=args.vary, vehicle=vehicle, K0=args.start,
-                         feedback=args.feedback, optimizer=args.optimizer,
-                         learning_rate=args.lr, steps=args.steps, log_every=args.log_every,
-                         out=args.out)
+        track = _args.load("--track", jt.Track.from_toml, Path(args.track))
+    with jt.OutputDir(args.out, option="--out", command="jaxtrack tune") as out:
+        objective = tuning.Objective.create(
+            args.objective, track, speeds, aggregate=args.aggregate,
+            n_save=args.n_save, settings=jt.SolverSettings(rtol=args.rtol, atol=args.atol),
+            u_limit=args.u_limit, guide_force_limit=args.guide_force_limit,
+            max_abscissa=args.max_abscissa)
+        result = tuning.tune(objective, vary=args.vary, vehicle=vehicle, K0=args.start,
+                             feedback=args.feedback, optimizer=args.optimizer,
+                             learning_rate=args.lr, steps=args.steps,
+                             log_every=args.log_every)
+        result.write_to(out)
     print(result.table())
     print(f"wrote history.csv, history.json, result.json, vehicle.toml to {args.out}/")
     return 0

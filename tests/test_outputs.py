@@ -1,0 +1,304 @@
+"""How jaxtrack writes files (issue 11, items 4-7 and 10): atomic files, a run's outputs as one
+set (jaxtrack.OutputDir), and every option and file checked before any work starts.
+
+Most checks replace ``jaxtrack.simulate`` / ``jaxtrack.sweep`` by a function that fails the
+test, so they prove that the refusal comes *before* the work; only the set-replacement test
+runs real (short-track) simulations.
+"""
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import jaxtrack as jt
+from jaxtrack import _io
+from jaxtrack.cli import main
+
+SHORT_TRACK_TOML = """
+name = "short"
+cant_base_m = 1.7196590348367657
+smoothing_m = 2.0
+
+[[segment]]
+type = "straight"
+length_m = 10.0
+
+[[segment]]
+type = "transition"
+kind = "cubic_parabola"
+length_m = 20.0
+
+[[segment]]
+type = "arc"
+length_m = 30.0
+radius_m = 720.0
+cant_m = 0.090
+direction = "left"
+"""
+
+
+def visible(d):
+    """Relative paths of the non-hidden files under ``d``."""
+    out = []
+    for root, dirs, files in os.walk(d):
+        dirs[:] = [x for x in dirs if not x.startswith(".")]
+        out += [os.path.relpath(os.path.join(root, f), d) for f in files if not f.startswith(".")]
+    return sorted(out)
+
+
+def hidden(d):
+    return sorted(e.name for e in d.iterdir() if e.name.startswith(".jaxtrack-")
+                  and not e.name.endswith(".json"))
+
+
+# ----------------------------------------------------------------------- atomic files
+
+
+class Interrupt(KeyboardInterrupt):
+    pass
+
+
+def test_interrupted_csv_write_leaves_the_previous_file(tmp_path, monkeypatch):
+    """Item 4: a write cut off half-way leaves the previous complete file, not a truncated one."""
+    path = tmp_path / "histories.csv"
+    jt.write_csv(path, {"t_s": np.arange(3.0)})
+    before = path.read_bytes()
+    real = csv.writer
+
+    class Cut:
+        def __init__(self, f):
+            self.w, self.n = real(f), 0
+
+        def writerow(self, row):
+            self.n += 1
+            if self.n > 100:
+                raise Interrupt  # Ctrl-C in the middle of the rows
+            self.w.writerow(row)
+
+    monkeypatch.setattr(_io.csv, "writer", Cut)
+    with pytest.raises(Interrupt):
+        jt.write_csv(path, {"t_s": np.arange(1000.0), "y_m": np.zeros(1000)})
+    assert path.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["histories.csv"]  # no temporary left
+    (tmp_path / "histories.csv").unlink()
+    with pytest.raises(Interrupt):
+        jt.write_csv(path, {"t_s": np.arange(1000.0)})
+    assert list(tmp_path.iterdir()) == []  # nothing that looks like an output
+
+
+def test_json_text_and_figure_writes_are_atomic(tmp_path):
+    jt.write_json(tmp_path / "a.json", {"x": float("nan"), "y": [1, 2]})
+    assert json.loads((tmp_path / "a.json").read_text()) == {"x": None, "y": [1, 2]}
+    with pytest.raises(TypeError):  # not serialisable: the old file stays, no partial file
+        jt.write_json(tmp_path / "a.json", {"x": object()})
+    assert json.loads((tmp_path / "a.json").read_text())["y"] == [1, 2]
+    jt.write_text(tmp_path / "v.toml", "a = 1\n")
+    assert (tmp_path / "v.toml").read_text() == "a = 1\n"
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(1, 1))
+    FigureCanvasAgg(fig)
+    p = jt.save_figure(fig, tmp_path / "sub" / "f.png", dpi=20)
+    assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(x.name for x in tmp_path.rglob("*")) == ["a.json", "f.png", "sub", "v.toml"]
+
+
+# ---------------------------------------------------------------------- output sets
+
+
+def test_a_run_replaces_the_previous_runs_set(tmp_path):
+    """Item 5: files of the earlier run that this run does not write are removed."""
+    d = tmp_path / "out"
+    with jt.OutputDir(d, command="first", log=None) as out:
+        jt.write_text(out / "a.csv", "1\n")
+        jt.write_text(out / "fig" / "b.png", "png")
+        assert visible(d) == []  # nothing visible before the commit
+    assert visible(d) == ["a.csv", "fig/b.png"]
+    m = json.loads((d / ".jaxtrack-outputs.json").read_text())
+    assert m["state"] == "complete" and m["files"] == ["a.csv", "fig/b.png"]
+    (d / "mine.txt").write_text("not jaxtrack's")
+    with jt.OutputDir(d, command="second", log=None) as out:
+        jt.write_text(out / "a.csv", "2\n")
+    assert visible(d) == ["a.csv", "mine.txt"]  # b.png (and its folder) gone, mine.txt kept
+    assert (d / "a.csv").read_text() == "2\n"
+    assert out.kept == ["mine.txt"]
+    assert hidden(d) == []  # no staging directory or temporary file left
+
+
+def test_a_failed_or_interrupted_run_leaves_the_previous_outputs(tmp_path):
+    d = tmp_path / "out"
+    with jt.OutputDir(d, log=None) as out:
+        jt.write_text(out / "a.csv", "old\n")
+    for exc in (ValueError("bad"), KeyboardInterrupt()):
+        with pytest.raises(type(exc)), jt.OutputDir(d, log=None) as out:
+            jt.write_text(out / "a.csv", "new\n")
+            jt.write_text(out / "b.csv", "new\n")
+            raise exc
+        assert visible(d) == ["a.csv"] and (d / "a.csv").read_text() == "old\n"
+        assert hidden(d) == []
+    fresh = tmp_path / "new" / "deep"
+    with pytest.raises(ValueError), jt.OutputDir(fresh, log=None):
+        raise ValueError("bad")
+    assert not (tmp_path / "new").exists()  # the directories it created are removed again
+
+
+def test_leftovers_of_a_killed_run_are_cleared_and_a_cut_commit_is_marked(tmp_path):
+    d = tmp_path / "out"
+    d.mkdir()
+    r = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                       capture_output=True, text=True, check=True)
+    dead = int(r.stdout)  # a process id that no longer runs
+    (d / f".jaxtrack-staging-{dead}-abc").mkdir()
+    (d / f".jaxtrack-staging-{dead}-abc" / "a.csv").write_text("half")
+    (d / f".jaxtrack-tmp-{dead}-0123-a.csv").write_text("half")
+    # a commit cut off between the renames: both sets listed, state "replacing"
+    (d / "old.csv").write_text("old")
+    (d / "new.csv").write_text("new")
+    (d / ".jaxtrack-outputs.json").write_text(json.dumps(
+        {"state": "replacing", "files": ["new.csv"], "previous_files": ["old.csv"]}))
+    with jt.OutputDir(d, log=None) as out:
+        assert hidden(d) == [out.stage.name]
+        jt.write_text(out / "c.csv", "c")
+    assert visible(d) == ["c.csv"] and hidden(d) == []
+
+
+def test_output_directory_errors_name_the_option(tmp_path):
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ValueError, match=r"^--out .*file: exists and is not a directory"):
+        jt.OutputDir(f)
+    with pytest.raises(ValueError, match=r"^--out .*file/sub: cannot create the directory: "):
+        jt.OutputDir(f / "sub")
+    with pytest.raises(ValueError, match="relative path"), jt.OutputDir(tmp_path / "o") as out:
+        out / "../escape.csv"
+
+
+# ------------------------------------------------------------ the commands, before work
+
+
+@pytest.fixture
+def no_work(monkeypatch):
+    """Make any simulation or sweep fail the test: the refusal must come first."""
+    def forbidden(*a, **k):
+        raise AssertionError("the work started before the arguments were checked")
+
+    monkeypatch.setattr(jt, "simulate", forbidden)
+    monkeypatch.setattr(jt, "sweep", forbidden)
+
+
+def _fails(argv, capsys) -> str:
+    status = main(argv)
+    err = capsys.readouterr().err
+    assert status == 2, err
+    assert "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--controller", "lqr", "--q", "1,2,3"], ["--q", "4 weights"]),  # item 6
+    (["--controller", "lqr", "--q", "1,-2,3,4"], ["--q", ">= 0"]),
+    (["--controller", "lqr", "--r", "-1"], ["--r", "1/N^2", "positive"]),  # item 10
+    (["--controller", "lqr", "--r", "nan"], ["--r", "1/N^2"]),
+    (["--controller", "paper", "--tau=-0.1"], ["--tau", "-0.1 s"]),  # item 3
+    (["--controller", "paper", "--tau", "nan"], ["--tau", "nan s"]),
+    (["--controller", "paper", "--u-max", "0"], ["--u-max", "N"]),
+    (["--tau", "0.1"], ["--tau", "--controller"]),
+    (["--rtol", "2"], ["--rtol", "(0, 1)"]),  # item 10
+    (["--rtol", "0"], ["--rtol", "(0, 1)"]),
+    (["--rtol", "nan"], ["--rtol", "(0, 1)"]),
+    (["--dt-save", "-1"], ["--dt-save", " s"]),
+])
+def test_simulate_options_fail_before_the_run(tmp_path, capsys, no_work, extra, words):
+    out = tmp_path / "o"
+    err = _fails(["simulate", "--no-plots", "--out", str(out), *extra], capsys)
+    for w in words:
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
+def test_out_is_checked_before_the_run(tmp_path, capsys, no_work):
+    """Item 6: --out a file, or under a file, fails at once naming --out."""
+    f = tmp_path / "file"
+    f.write_text("x")
+    for out in (f, f / "sub"):
+        err = _fails(["simulate", "--no-plots", "--out", str(out)], capsys)
+        assert "--out" in err and str(out) in err
+    err = _fails(["sweep", "--no-progress", "--out", str(f)], capsys)
+    assert "--out" in err and str(f) in err
+
+
+def test_report_cannot_overwrite_its_json_twin(tmp_path, capsys, no_work):
+    """Item 7: --report D/report.json would be overwritten by its own JSON twin."""
+    d = tmp_path / "D"
+    err = _fails(["sweep", "--study", "paper", "--no-plots", "--no-progress", "--out", str(d),
+                  "--report", str(d / "report.json")], capsys)
+    assert "--report" in err and "report.json" in err and ".md" in err
+    assert not d.exists()
+    from jaxtrack.commands._args import report_paths
+
+    md, js = report_paths("--report", tmp_path / "r.md")
+    assert (md.name, js.name) == ("r.md", "r.json")
+
+
+def test_file_options_name_the_option_and_the_file(tmp_path, capsys, no_work):
+    """Item 10: sweep --track, modes --vehicle, tune --track, missing files."""
+    track = tmp_path / "track.toml"
+    track.write_text('cant_base_m = 1.7\n[[segment]]\ntype = "straight"\nlength_m = -5.0\n')
+    vehicle = tmp_path / "vehicle.toml"
+    vehicle.write_text('base = "paper"\nmass_kg = 6600.0\n')
+    missing = tmp_path / "none.toml"
+    cases = [
+        (["sweep", "--no-progress", "--track", str(track), "--out", str(tmp_path / "o")],
+         "--track", track, "length_m"),
+        (["sweep", "--no-progress", "--vehicle", str(missing)], "--vehicle", missing,
+         "no such file"),
+        (["modes", "--vehicle", str(vehicle)], "--vehicle", vehicle, "mass_kg"),
+        (["modes", "--vehicle", str(missing)], "--vehicle", missing, "no such file"),
+        (["tune", "--track", str(track), "--out", str(tmp_path / "o")], "--track", track,
+         "length_m"),
+        (["simulate", "--track", str(missing)], "--track", missing, "no such file"),
+    ]
+    for argv, option, path, what in cases:
+        err = _fails(argv, capsys)
+        assert f"{option} {path}" in err and what in err, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_tune_tolerances_are_checked(tmp_path, capsys):
+    for extra, words in ((["--rtol", "2"], ["--rtol", "(0, 1)"]),
+                         (["--atol", "-1"], ["--atol", "positive"]),
+                         (["--speeds", "12,-1"], ["--speeds", "m/s"])):
+        err = _fails(["tune", "--steps", "0", "--out", str(tmp_path / "o"), *extra], capsys)
+        assert all(w in err for w in words), err
+    assert not (tmp_path / "o").exists()
+
+
+# --------------------------------------------------------- real runs into one directory
+
+
+def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys):
+    """Items 5 and 6 with real (short-track) runs: PNGs of an earlier run do not survive a
+    --no-plots run, and a refused run leaves the previous complete set."""
+    track = tmp_path / "short.toml"
+    track.write_text(SHORT_TRACK_TOML)
+    d = tmp_path / "D"
+    base = ["simulate", "--track", str(track), "--dt-save", "0.05", "--out", str(d)]
+    assert main([*base, "--speed", "20"]) == 0
+    assert "figure3.png" in visible(d) and "figure2_track.png" in visible(d)
+    assert main([*base, "--speed", "15", "--no-plots"]) == 0
+    assert visible(d) == ["summary.json", "timeseries.csv", "vehicle.toml"]
+    summary = json.loads((d / "summary.json").read_text())
+    assert summary["speed_m_s"] == 15.0
+    assert summary["steady_design"] == {"segment": 2, "type": "arc", "length_m": 30.0,
+                                        "radius_m": 720.0, "cant_m": 0.09,
+                                        "direction": "left"}
+    assert "R = 720 m (designed arc, segment[2])" in capsys.readouterr().out
+    before = {p: (d / p).read_bytes() for p in visible(d)}
+    assert main([*base, "--controller", "lqr", "--q", "1,2,3"]) == 2
+    assert {p: (d / p).read_bytes() for p in visible(d)} == before
