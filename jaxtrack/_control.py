@@ -25,7 +25,8 @@ class Controller(eqx.Module):
         K: gain, shape (4, 4) on the body states ``[y_b, dy_b, phi_b, dphi_b]`` or (4, 20) on
             all plant states, in SI units (N/m, N s/m, N/rad, N s/rad).
         u_max: actuator force limit [N] (``inf``: none); a hard clip.
-        tau: first-order actuator time constant [s], used when ``lag`` is True.
+        tau: first-order actuator time constant [s]: positive and finite when ``lag`` is
+            True, 0 when it is False (any other value is a ValueError, not silently ignored).
         lag: whether the actuator force is a state with ``tau du/dt = u_cmd - u`` (static).
     """
 
@@ -48,7 +49,12 @@ class Controller(eqx.Module):
         if not u_max > 0:
             raise ValueError(f"Controller.u_max = {u_max} N must be positive (inf: no limit)")
         if self.lag and not (tau > 0 and np.isfinite(tau)):
-            raise ValueError(f"Controller.tau = {tau} s must be positive and finite with lag")
+            raise ValueError(f"Controller.tau = {tau} s: the actuator time constant must be "
+                             "positive and finite with lag=True")
+        if not self.lag and tau != 0:  # NaN != 0 too
+            raise ValueError(f"Controller.tau = {tau} s is given with lag=False, where it "
+                             "would be ignored: use lag=True with a positive, finite tau [s], "
+                             "or tau = 0 for no lag")
 
     @property
     def n_states(self) -> int:

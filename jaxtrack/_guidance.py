@@ -103,6 +103,13 @@ def lqr_gain(ss: StateSpace, Q=PAPER_Q_DIAG, R=PAPER_R):
     return lqr(ss.A, ss.B, jnp.asarray(Qm), jnp.asarray(_weight(R, m, "R")))
 
 
+def _lag(tau) -> bool:
+    """Whether ``tau`` asks for the actuator lag: any non-zero value does, so that a negative
+    or NaN ``tau`` reaches :class:`Controller`'s check (positive and finite with lag) instead
+    of silently meaning "no lag"."""
+    return bool(tau != 0)
+
+
 def lqr_controller(vehicle, speed, Q=PAPER_Q_DIAG, R=PAPER_R, *, model: str = "body",
                    u_max: float = float("inf"), tau: float = 0.0) -> Controller:
     """An LQR guidance controller designed on the linear model at ``speed``.
@@ -116,7 +123,8 @@ def lqr_controller(vehicle, speed, Q=PAPER_Q_DIAG, R=PAPER_R, *, model: str = "b
             ``"truncated"`` (the paper's eqs. (5)-(6) body model) or ``"full"`` (20 states;
             K (4, 20) feeds back the beam states too).
         u_max: actuator force limit [N] (``inf``: none).
-        tau: first-order actuator time constant [s]; ``tau > 0`` adds the lag.
+        tau: first-order actuator time constant [s]: 0 (default) is no lag, ``tau > 0``
+            adds the lag; a negative or non-finite tau is a ValueError.
 
     Returns:
         A :class:`~jaxtrack.Controller`.
@@ -130,13 +138,13 @@ def lqr_controller(vehicle, speed, Q=PAPER_Q_DIAG, R=PAPER_R, *, model: str = "b
     else:
         raise ValueError(f"model must be one of {LQR_MODELS}, got {model!r}")
     K, _, _ = lqr_gain(ss, Q, R)
-    return Controller(K, u_max=u_max, tau=tau, lag=bool(tau > 0))
+    return Controller(K, u_max=u_max, tau=tau, lag=_lag(tau))
 
 
 def paper_controller(columns: str = "positions_first", *, u_max: float = float("inf"),
                      tau: float = 0.0) -> Controller:
     """The printed gain of eq. (11) as a :class:`~jaxtrack.Controller` on the body states."""
-    return Controller(paper_gain(columns), u_max=u_max, tau=tau, lag=bool(tau > 0))
+    return Controller(paper_gain(columns), u_max=u_max, tau=tau, lag=_lag(tau))
 
 
 class InverseLQR(NamedTuple):

@@ -142,3 +142,19 @@ def test_simulate_with_controller(tmp_path, runs, capsys):
     assert "reduction" in capsys.readouterr().out
     with pytest.raises(SystemExit):
         main(["simulate", "--controller", "bogus"])
+
+
+@pytest.mark.parametrize("build", [
+    lambda: jt.paper_controller(tau=-0.1),
+    lambda: jt.paper_controller(tau=float("nan")),
+    lambda: jt.lqr_controller(VEH, V, tau=-0.1),
+    lambda: jt.Controller(np.zeros((4, 4)), tau=0.1),  # a tau that lag=False would ignore
+    lambda: jt.Controller(np.zeros((4, 4)), tau=float("nan")),
+    lambda: jt.Controller(np.zeros((4, 4)), tau=-0.1, lag=True),
+    lambda: jt.Controller(np.zeros((4, 4)), tau=float("inf"), lag=True),
+])
+def test_bad_tau_is_refused_with_or_without_lag(build):
+    """Issue 11 item 3: tau < 0 or NaN no longer silently means "no lag"."""
+    with pytest.raises(ValueError, match=r"Controller.tau = .* s"):
+        build()
+    assert not jt.paper_controller().lag and jt.paper_controller(tau=0.02).lag
