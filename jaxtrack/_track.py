@@ -61,6 +61,24 @@ class Transition(eqx.Module):
 
     A transition at the start or end of the track has zero curvature and cant on that side.
 
+    Valid lengths. The model reads only curvature and cant along `s`, so a transition is valid
+    when its curvature runs monotonically from one end value towards the other:
+
+    * `"clothoid"` and `"bloss"` define the curvature as a function of `s` (linear, and
+      `a + (b - a)(3u^2 - 2u^3)`): monotone, with the heading its exact integral, at every
+      length.
+    * `"cubic_parabola"` is the curve `y = x^3/(6 R X)` over the projected length `X`, with
+      `R = 1/|k_b - k_a|` (the arc's radius next to a straight). Its curvature
+      `kappa(x) = (x/RX)(1 + a^2)^(-3/2)`, `a = y' = x^2/(2RX)`, has
+      `d kappa/dx = (1 - 5 a^2)(1 + a^2)^(-5/2)/(RX)`: it rises only while `a^2 < 1/5`, i.e.
+      up to `x = sqrt(2RX/sqrt(5))`, so the whole transition rises iff `X <= 2R/sqrt(5)`. In
+      arc length: **the longest valid cubic parabola is
+      `L_max = (2R/sqrt(5)) int_0^1 sqrt(1 + eta^4/5) d eta = 0.911850 R`** (656.5 m for
+      R = 720 m; :func:`cubic_parabola_max_length`). `Track.from_segments` refuses a longer
+      one with a ValueError naming the segment, its length, R and the limit. Up to the limit
+      the curvature next to the arc is `(1 + (X/2R)^2)^(-3/2)/R` (0.9969/R for the paper's
+      60 m, 0.761/R at the limit): the cubic parabola's own step onto the arc.
+
     Attributes:
         length: Arc length along the track, m.
         kind: `"cubic_parabola"` (the paper's; cant linear in s), `"clothoid"` (curvature and
@@ -74,6 +92,46 @@ class Transition(eqx.Module):
         _check("Transition.length", self.length, "m")
         if self.kind not in TRANSITION_KINDS:
             raise ValueError(f"Transition.kind = {self.kind!r}: must be one of {TRANSITION_KINDS}")
+
+
+def _cp_limit_per_radius() -> float:
+    """`L_max / R` of the cubic parabola: `(2/sqrt(5)) int_0^1 sqrt(1 + eta^4/5) d eta`."""
+    eta = 0.5 * (_GL_X + 1.0)
+    return float(2.0 / math.sqrt(5.0) * 0.5 * np.sum(_GL_W * np.sqrt(1.0 + eta**4 / 5.0)))
+
+
+#: Longest valid cubic-parabola transition per metre of R = 1/|k_b - k_a| (see `Transition`).
+CP_MAX_LENGTH_PER_RADIUS = _cp_limit_per_radius()
+
+
+def cubic_parabola_max_length(radius: float) -> float:
+    """Longest cubic-parabola transition [m] whose curvature still rises over its whole
+    length, for the radius `radius` [m] (`1/|k_b - k_a|`): `0.911850 radius` (`Transition`)."""
+    return CP_MAX_LENGTH_PER_RADIUS * float(radius)
+
+
+def _check_cubic_parabola(i: int, length, ka, kb) -> None:
+    """Refuse a cubic parabola longer than its valid range (concrete values only)."""
+    if not all(_concrete(x) for x in (length, ka, kb)):
+        return  # traced: checked when concrete
+    L, ka, kb = float(length), float(ka), float(kb)
+    if ka == kb:
+        return  # no curvature change: a straight line of any length
+    R = 1.0 / abs(kb - ka)
+    L_max = cubic_parabola_max_length(R)
+    if L > L_max * (1.0 + 1e-12):
+        if ka == 0.0 or kb == 0.0:
+            which = f"the radius R = {R:.6g} m"
+        else:
+            which = (f"R = 1/|k_b - k_a| = {R:.6g} m (curvature {ka:.6g} -> {kb:.6g} 1/m, "
+                     "the radius [m] of the curvature change)")
+        raise ValueError(
+            f"segment[{i}] Transition (cubic_parabola): length = {L:g} m is longer than the "
+            f"longest valid cubic parabola for {which}: L_max = {L_max:.6g} m "
+            f"(= {CP_MAX_LENGTH_PER_RADIUS:.6f} R; beyond the projected length 2R/sqrt(5) its "
+            "curvature stops rising). Give a transition of at most L_max, or kind "
+            "'clothoid' or 'bloss' (valid at every length)"
+        )
 
 
 class Arc(eqx.Module):
@@ -257,6 +315,8 @@ class Track(eqx.Module):
         lengths = jnp.stack([jnp.asarray(seg.length, f) for seg in segments])
         kinds = tuple(getattr(seg, "kind", type(seg).__name__.lower()) for seg in segments)
         is_cp = np.array([k == "cubic_parabola" for k in kinds])
+        for i in np.flatnonzero(is_cp):  # its valid range (see Transition)
+            _check_cubic_parabola(int(i), segments[i].length, k0[i], k1[i])
         return cls(
             s_start=jnp.concatenate([jnp.zeros(1, f), jnp.cumsum(lengths)[:-1]]),
             seg_length=lengths,

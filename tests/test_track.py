@@ -447,3 +447,54 @@ def test_toml_file_errors(tmp_path):
 def test_construction_errors(build, match):
     with pytest.raises(ValueError, match=match):
         build()
+
+
+# ------------------------------------------------------- valid transition lengths (issue 11)
+
+
+def test_cubic_parabola_limit_constant():
+    """L_max = (2R/sqrt(5)) int_0^1 sqrt(1 + eta^4/5) d eta: where d kappa/dx = 0 at the end."""
+    from jaxtrack._track import CP_MAX_LENGTH_PER_RADIUS, cubic_parabola_max_length
+
+    ref = 2 / math.sqrt(5) * quad(lambda e: math.sqrt(1 + e**4 / 5), 0, 1, epsabs=1e-15)[0]
+    assert abs(CP_MAX_LENGTH_PER_RADIUS - ref) < 1e-14
+    R = 720.0
+    L = cubic_parabola_max_length(R)
+    X = cp_reference(L, R)
+    assert abs(X - 2 * R / math.sqrt(5)) < 1e-8  # the projected length where kappa peaks
+    kappa = lambda x: x / (R * X) * (1 + (x * x / (2 * R * X)) ** 2) ** -1.5  # noqa: E731
+    assert kappa(X) > kappa(X * (1 - 1e-4)) and kappa(X) > kappa(X * (1 + 1e-4))
+
+
+@pytest.mark.parametrize("L", [657.0, 2000.0, 5000.0])
+def test_too_long_cubic_parabola_is_refused(L):
+    """Item 2: beyond L_max the cubic parabola's curvature falls again; refuse, naming the
+    segment, its length, the radius and the limit."""
+    with pytest.raises(ValueError, match=(
+            rf"segment\[1\] Transition \(cubic_parabola\): length = {L:g} m is longer than .*"
+            r"R = 720 m: L_max = 656.532 m")):
+        Track.from_segments([Straight(30.0), Transition(L), Arc(150.0, 720.0, 0.09)])
+    d = Track.paper().to_dict()
+    d["segment"][1]["length_m"] = L
+    with pytest.raises(ValueError, match=r"segment\[1\].*656.532 m"):
+        Track.from_dict(d)
+    # between two arcs the radius is that of the curvature change, 1/|k_b - k_a|
+    with pytest.raises(ValueError, match=r"R = 1/\|k_b - k_a\| = 187.5 m.*L_max = 170.97"):
+        Track.from_segments([Arc(50.0, 500.0, 0.0), Transition(171.0),
+                             Arc(50.0, 300.0, 0.0, "right")])
+
+
+@pytest.mark.parametrize("kind, L", [("cubic_parabola", 0.999 * 656.532), ("clothoid", 5000.0),
+                                     ("bloss", 5000.0)])
+def test_every_accepted_transition_is_valid(kind, L):
+    """Curvature rises monotonically to the arc's, and the heading is its integral."""
+    R = 720.0
+    track = unsmoothed(Track.from_segments([Straight(30.0), Transition(L, kind),
+                                            Arc(100.0, R, 0.09)]))
+    s = np.linspace(30.0, 30.0 + L, 4001)
+    k = np.asarray(vinputs(track, jnp.asarray(s)).curvature)
+    assert np.all(np.diff(k) >= -1e-15 / R)
+    assert k[-2] * R > (0.76 if kind == "cubic_parabola" else 0.999)
+    h = np.asarray(track.heading(jnp.asarray(s)))
+    dh = np.gradient(h, s)
+    assert np.max(np.abs(dh - k)[1:-1]) * R < 1e-6
