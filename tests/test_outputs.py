@@ -212,6 +212,8 @@ def _fails(argv, capsys) -> str:
     (["--rtol", "2"], ["--rtol", "(0, 1)"]),  # item 10
     (["--rtol", "0"], ["--rtol", "(0, 1)"]),
     (["--rtol", "nan"], ["--rtol", "(0, 1)"]),
+    (["--rtol", "1e-6"], ["--rtol", "adaptive solvers"]),  # the default solver has no rtol
+    (["--guide-force-tol", "-1"], ["--guide-force-tol", "N"]),
     (["--dt-save", "-1"], ["--dt-save", " s"]),
 ])
 def test_simulate_options_fail_before_the_run(tmp_path, capsys, no_work, extra, words):
@@ -231,6 +233,8 @@ def test_out_is_checked_before_the_run(tmp_path, capsys, no_work):
         assert "--out" in err and str(out) in err
     err = _fails(["sweep", "--no-progress", "--out", str(f)], capsys)
     assert "--out" in err and str(f) in err
+    err = _fails(["sweep", "--no-progress", "--guide-force-tol", "0", "--out", str(f)], capsys)
+    assert "--guide-force-tol 0.0 N" in err
 
 
 def test_report_cannot_overwrite_its_json_twin(tmp_path, capsys, no_work):
@@ -288,7 +292,9 @@ def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys):
     track = tmp_path / "short.toml"
     track.write_text(SHORT_TRACK_TOML)
     d = tmp_path / "D"
-    base = ["simulate", "--track", str(track), "--dt-save", "0.05", "--out", str(d)]
+    # tsit5: the cheapest compile (the outputs, not the integrator, are under test here)
+    base = ["simulate", "--track", str(track), "--dt-save", "0.05", "--solver", "tsit5",
+            "--out", str(d)]
     assert main([*base, "--speed", "20"]) == 0
     assert "figure3.png" in visible(d) and "figure2_track.png" in visible(d)
     assert main([*base, "--speed", "15", "--no-plots"]) == 0

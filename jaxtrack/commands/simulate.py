@@ -98,6 +98,10 @@ def check_arguments(args: argparse.Namespace) -> None:
     _args.positive("--guide-force-tol", args.guide_force_tol, "N")
     if args.rtol is not None:  # adaptive solvers only; default from --guide-force-tol
         _args.fraction("--rtol", args.rtol)
+        if args.solver == "exponential":
+            raise ValueError(f"--rtol {args.rtol!r}: applies to the adaptive solvers (--solver "
+                             "tsit5, kvaerno5, kvaerno3, dopri8); the exponential integrator "
+                             "takes --guide-force-tol [N]")
     active.check_arguments(args)
 
 

@@ -97,8 +97,16 @@ def _inputs(args):
 
 
 def _options(args) -> dict[str, Any]:
+    """The sweep's keyword options; the values are checked here, before any work."""
     import jaxtrack as jt
+    from jaxtrack.commands import _args
 
+    _args.positive("--guide-force-tol", args.guide_force_tol, "N")
+    for option, value, low in (("--n-save", args.n_save, 2), ("--chunk-size", args.chunk_size, 1)):
+        if value is not None:
+            _args.at_least(option, value, low, "the number")
+    if args.duration is not None:
+        _args.positive("--duration", args.duration, "s")
     return dict(settings=jt.SolverSettings(args.solver, args.guide_force_tol),
                 n_save=args.n_save,
                 duration=args.duration, chunk_size=args.chunk_size,
@@ -116,9 +124,9 @@ def run(args: argparse.Namespace) -> int:
     grid = dict(parse_param(t) for t in args.param)
     speeds = parse_values(args.speeds, "--speeds")
     vehicle, track = _inputs(args)
+    opts = _options(args)
     with jt.OutputDir(args.out, option="--out", command="jaxtrack sweep") as out:
-        res = jt.sweep(vehicle, track, speeds=speeds, histories=args.histories, **grid,
-                       **_options(args))
+        res = jt.sweep(vehicle, track, speeds=speeds, histories=args.histories, **grid, **opts)
         paths = res.save(out.stage)
         if not args.no_plots:
             from jaxtrack import plots_sweep

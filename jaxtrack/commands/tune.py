@@ -112,8 +112,6 @@ def run(args: argparse.Namespace) -> int:
         print(format_identified(data))
         print(f"wrote {out}")
         return 0
-    import tuning
-
     if args.steps < 0:
         raise ValueError(f"--steps {args.steps} must be >= 0")
     _args.at_least("--n-save", args.n_save, 2, "the number of saved samples")
@@ -134,6 +132,8 @@ def run(args: argparse.Namespace) -> int:
         track = jt.Track.paper()
     else:
         track = _args.load("--track", jt.Track.from_toml, Path(args.track))
+    import tuning
+
     with jt.OutputDir(args.out, option="--out", command="jaxtrack tune") as out:
         objective = tuning.Objective.create(
             args.objective, track, speeds, aggregate=args.aggregate,
