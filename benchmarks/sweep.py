@@ -59,7 +59,7 @@ def _forces_of_states(ys, speed):
     import jax.numpy as jnp
 
     import jaxtrack as jt
-    from jaxtrack._dynamics import Model, outputs
+    from jaxtrack.model.dynamics import Model, outputs
 
     tr = jt.Track.paper()
     m = Model(jt.VehicleParams.paper(), tr, speed, 0.0)
@@ -74,8 +74,8 @@ def worker_reference(_args) -> dict:
     import jax.numpy as jnp
 
     import jaxtrack as jt
-    from jaxtrack._dynamics import Model
-    from jaxtrack._simulate import solve
+    from jaxtrack.model.dynamics import Model
+    from jaxtrack.studies.simulate import solve
 
     tr, veh = jt.Track.paper(), jt.VehicleParams.paper()
     st = jt.SolverSettings("dopri8", 1e-13, 1e-15, max_steps=1_000_000)
@@ -97,7 +97,7 @@ def worker_jaxtrack(args) -> dict:
     import jax
 
     import jaxtrack as jt
-    from jaxtrack import _sweep
+    from jaxtrack.studies import sweep as _sweep
 
     n, method = args.n, args.method
     kw = dict(n_save=N_SAVE, method=method, progress=False)
@@ -188,9 +188,9 @@ def worker_floor(args) -> dict:
     import jax.numpy as jnp
 
     import jaxtrack as jt
-    from jaxtrack import _sweep
-    from jaxtrack._dynamics import Model, vector_field
-    from jaxtrack._track import TrackInputs
+    from jaxtrack.model.dynamics import Model, vector_field
+    from jaxtrack.model.track import TrackInputs
+    from jaxtrack.studies import sweep as _sweep
 
     veh, tr = jt.VehicleParams.paper(), jt.Track.paper()
     n = args.n

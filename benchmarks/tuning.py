@@ -46,7 +46,7 @@ import numpy as np  # noqa: E402
 
 import jaxtrack as jt  # noqa: E402
 import tuning  # noqa: E402
-from jaxtrack.commands.tune import short_track  # noqa: E402
+from jaxtrack.cli.tune import short_track  # noqa: E402
 
 tu = importlib.import_module("tuning.tune")
 OUT = Path(__file__).with_name("results") / "tuning.json"

@@ -11,7 +11,7 @@ import pytest
 from scipy.optimize import fsolve
 
 import jaxtrack as jt
-from jaxtrack._dynamics import END, SIDE
+from jaxtrack.model.dynamics import END, SIDE
 
 V = 20.0
 VEH = jt.VehicleParams.paper()
@@ -31,7 +31,7 @@ def const_track(curvature=0.0, dcurv=0.0, cant=0.0, dcant=0.0, d2cant=0.0):
 def f(y, vehicle=VEH, speed=V, u=None, **track_inputs):
     L = jt.loads(0.0, jnp.asarray(y), jnp.zeros(4) if u is None else jnp.asarray(u), vehicle,
                  const_track(**track_inputs), speed, 0.0)
-    from jaxtrack._dynamics import plant_derivative
+    from jaxtrack.model.dynamics import plant_derivative
 
     return plant_derivative(jnp.asarray(y), L, vehicle, speed), L
 
@@ -185,7 +185,7 @@ def test_actuator_sign():
 
 
 def test_unilateral_guiding_tire():
-    from jaxtrack._guide import guiding_tire_force
+    from jaxtrack.model.guide import guiding_tire_force
 
     F = guiding_tire_force(jnp.array([-1e-3, 0.0, 1e-3]), jnp.array([0.5, 0.0, -0.5]), 320e3,
                            6400.0, 5.0)
@@ -198,7 +198,7 @@ def test_unilateral_guiding_tire():
 
 
 def test_spring_characteristic_stiffens_beyond_stop():
-    from jaxtrack._guide import spring_force
+    from jaxtrack.model.guide import spring_force
 
     p = VEH
     u = jnp.array([0.0, 0.01, 0.02, -0.02])

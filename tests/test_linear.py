@@ -13,10 +13,10 @@ import pytest
 import scipy.linalg as sl
 
 import jaxtrack as jt
-from jaxtrack._dynamics import Model
-from jaxtrack._guidance import PAPER_Q_DIAG, PAPER_R
-from jaxtrack._linear import plant_derivative_at
-from jaxtrack._params import PAPER_ACTIVE_EIGENVALUES
+from jaxtrack.model.dynamics import Model
+from jaxtrack.model.params import PAPER_ACTIVE_EIGENVALUES
+from jaxtrack.numerics.linear import plant_derivative_at
+from jaxtrack.studies.guidance import PAPER_Q_DIAG, PAPER_R
 
 V = 20.0
 VEH = jt.VehicleParams.paper()

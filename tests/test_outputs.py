@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import jaxtrack as jt
-from jaxtrack import _io
+import jaxtrack.io as _io
 from jaxtrack.cli import main
 
 SHORT_TRACK_TOML = """
@@ -244,7 +244,7 @@ def test_report_cannot_overwrite_its_json_twin(tmp_path, capsys, no_work):
                   "--report", str(d / "report.json")], capsys)
     assert "--report" in err and "report.json" in err and ".md" in err
     assert not d.exists()
-    from jaxtrack.commands._args import report_paths
+    from jaxtrack.cli.args import report_paths
 
     md, js = report_paths("--report", tmp_path / "r.md")
     assert (md.name, js.name) == ("r.md", "r.json")

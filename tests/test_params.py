@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxtrack as jt
-from jaxtrack._params import FIELDS, toml_key
+from jaxtrack.model.params import FIELDS, toml_key
 
 
 def test_appendix_values():

@@ -1,4 +1,4 @@
-"""Tests of jaxtrack._riccati: SciPy reference, derivatives, batching and failure discipline."""
+"""Tests of jaxtrack.numerics.riccati: SciPy reference, derivatives, batching and failure discipline."""
 
 from pathlib import Path
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.linalg as sl
 
-from jaxtrack._riccati import MAX_STATES, RiccatiError, care, care_diagnostics, lqr
+from jaxtrack.numerics.riccati import MAX_STATES, RiccatiError, care, care_diagnostics, lqr
 
 # ---------------------------------------------------------------------------------------------
 # Test systems

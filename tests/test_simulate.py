@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import jaxtrack as jt
-from jaxtrack import _simulate
+from jaxtrack.studies import simulate as _simulate
 
 VEH = jt.VehicleParams.paper()
 TRACK = jt.Track.paper()

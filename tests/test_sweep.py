@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import jaxtrack as jt
-from jaxtrack import _sweep
-from jaxtrack._dynamics import Model, vector_field
+from jaxtrack.model.dynamics import Model, vector_field
+from jaxtrack.studies import sweep as _sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 N_SAVE = 241  # 0.25 m of track per save interval (the paper run's default: 0.2 m)
@@ -253,7 +253,7 @@ def test_result_save_sel_and_columns(expo, tmp_path):
 
 
 def test_cli_value_parsing():
-    from jaxtrack.commands.sweep import parse_param, parse_values
+    from jaxtrack.cli.sweep import parse_param, parse_values
 
     np.testing.assert_allclose(parse_values("150e3:300e3:7", "--speeds"),
                                np.linspace(150e3, 300e3, 7))

@@ -13,7 +13,7 @@ from jax import Array
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
-from jaxtrack._track import (
+from jaxtrack.model.track import (
     PAPER_CANT_BASE,
     Arc,
     Straight,
@@ -454,7 +454,7 @@ def test_construction_errors(build, match):
 
 def test_cubic_parabola_limit_constant():
     """L_max = (2R/sqrt(5)) int_0^1 sqrt(1 + eta^4/5) d eta: where d kappa/dx = 0 at the end."""
-    from jaxtrack._track import CP_MAX_LENGTH_PER_RADIUS, cubic_parabola_max_length
+    from jaxtrack.model.track import CP_MAX_LENGTH_PER_RADIUS, cubic_parabola_max_length
 
     ref = 2 / math.sqrt(5) * quad(lambda e: math.sqrt(1 + e**4 / 5), 0, 1, epsabs=1e-15)[0]
     assert abs(CP_MAX_LENGTH_PER_RADIUS - ref) < 1e-14

@@ -391,7 +391,7 @@ def test_identification_lowers_the_mismatch(tmp_path):
 def test_tuning_demo_five_speeds_bounded_actuator():
     """The demonstration of the final report: 12-20 m/s (5 speeds), the 80 m curve entry,
     actuator force <= 1500 N, 40 Adam steps from the LQR gain."""
-    from jaxtrack.commands.tune import short_track as cli_track
+    from jaxtrack.cli.tune import short_track as cli_track
 
     obj = tuning.Objective.create("guide_force_front_inner_peak=1", cli_track(),
                                   (12.0, 14.0, 16.0, 18.0, 20.0), u_limit=1500.0)

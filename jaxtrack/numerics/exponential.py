@@ -51,7 +51,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._dynamics import (
+from jaxtrack.model.dynamics import (
     N_STATES,
     TrackSample,
     actuator_force,
@@ -60,7 +60,7 @@ from .._dynamics import (
     plant_derivative,
     zero_sample,
 )
-from .phi import phi_functions
+from jaxtrack.numerics.phi import phi_functions
 
 # Cubic Lagrange basis on the nodes sigma = -1, 0, 1, 2 (units of h), as monomials in sigma:
 # row m, column j: coefficient of sigma^m in l_j(sigma).

@@ -34,8 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._dynamics import Model, outputs, reading_offsets, track_sample, vector_field
-from . import exponential
+from jaxtrack.model.dynamics import Model, outputs, reading_offsets, track_sample, vector_field
+from jaxtrack.numerics import exponential
 
 ADAPTIVE = {
     "tsit5": diffrax.Tsit5,

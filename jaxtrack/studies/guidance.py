@@ -28,9 +28,9 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
-from ._control import Controller
-from ._linear import StateSpace, body_model, linearize
-from ._riccati import lqr
+from jaxtrack.model.control import Controller
+from jaxtrack.numerics.linear import StateSpace, body_model, linearize
+from jaxtrack.numerics.riccati import lqr
 
 #: The printed gain of eq. (11), in N per (m, m/s, rad, rad/s), columns as printed.
 PAPER_K_PRINTED = 1e6 * np.array([

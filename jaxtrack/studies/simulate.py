@@ -16,8 +16,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._dynamics import N_STATES, STATE_NAMES, Loads, Model
-from .numerics.rollout import SOLVERS, SolverSettings, jump_times, rollout, rollout_to_tolerance
+from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, Loads, Model
+from jaxtrack.numerics.rollout import (
+    SOLVERS,
+    SolverSettings,
+    jump_times,
+    rollout,
+    rollout_to_tolerance,
+)
 
 __all__ = ["SOLVERS", "SolverSettings", "SimulationError", "Trajectory", "simulate", "solve",
            "jump_times"]
@@ -66,13 +72,13 @@ class Trajectory(eqx.Module):
 
     def columns(self) -> dict[str, np.ndarray]:
         """Named time series with SI units in the names (the CSV's columns)."""
-        from ._io import trajectory_columns
+        from jaxtrack.io import trajectory_columns
 
         return trajectory_columns(self)
 
     def summary(self, steady_fraction: float = 0.1) -> dict[str, Any]:
         """Peak and steady-curve value of each column (see :func:`jaxtrack.summarize`)."""
-        from ._io import summarize
+        from jaxtrack.io import summarize
 
         return summarize(self, steady_fraction)
 

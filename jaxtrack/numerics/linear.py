@@ -29,8 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._dynamics import N_STATES, STATE_NAMES, UNIT_NAMES, Model, vector_field
-from ._track import TrackInputs
+from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, UNIT_NAMES, Model, vector_field
+from jaxtrack.model.track import TrackInputs
 
 BODY_STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b")
 INPUT_NAMES = tuple(f"u_{n}_N" for n in UNIT_NAMES)
@@ -316,7 +316,7 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
         vehicle: source of ``l_x`` and ``l_g`` (default: the paper's vehicle).
         one_per_pair: list a complex-conjugate pair once (the member with ``Im > 0``).
     """
-    from ._params import VehicleParams
+    from jaxtrack.model.params import VehicleParams
 
     vehicle = vehicle or VehicleParams.paper()
     groups = _position_groups(ss.state_names, float(vehicle.l_x), float(vehicle.l_g))

@@ -89,7 +89,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def _inputs(args):
     import jaxtrack as jt
-    from jaxtrack.commands._args import load
+    from jaxtrack.cli.args import load
 
     vehicle = load("--vehicle", jt.VehicleParams.from_toml, args.vehicle) if args.vehicle else None
     track = load("--track", jt.Track.from_toml, args.track) if args.track else None
@@ -99,7 +99,7 @@ def _inputs(args):
 def _options(args) -> dict[str, Any]:
     """The sweep's keyword options; the values are checked here, before any work."""
     import jaxtrack as jt
-    from jaxtrack.commands import _args
+    from jaxtrack.cli import args as _args
 
     _args.positive("--guide-force-tol", args.guide_force_tol, "N")
     for option, value, low in (("--n-save", args.n_save, 2), ("--chunk-size", args.chunk_size, 1)):
@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         res = jt.sweep(vehicle, track, speeds=speeds, histories=args.histories, **grid, **opts)
         paths = res.save(out.stage)
         if not args.no_plots:
-            from jaxtrack import plots_sweep
+            from jaxtrack.plots import sweep as plots_sweep
 
             varying = [n for n, v in res.axes.items() if len(v) > 1]
             for axis in varying:
@@ -227,7 +227,7 @@ def run_paper_study(args: argparse.Namespace) -> int:
     and its JSON twin.
     """
     import jaxtrack as jt
-    from jaxtrack.commands._args import report_paths
+    from jaxtrack.cli.args import report_paths
 
     if args.param:
         raise ValueError(f"--param {args.param[0]}: --study paper runs its own grids; drop "
@@ -259,7 +259,7 @@ def run_paper_study(args: argparse.Namespace) -> int:
 def _paper_study(args, vehicle, track, opts, od, report_staged: Path) -> None:
     """The work of :func:`run_paper_study`, writing into the open output set(s)."""
     import jaxtrack as jt
-    from jaxtrack._track import PAPER_CANT_BASE
+    from jaxtrack.model.track import PAPER_CANT_BASE
 
     out: Path = args.out
     timings: dict[str, float] = {}
@@ -294,7 +294,7 @@ def _paper_study(args, vehicle, track, opts, od, report_staged: Path) -> None:
 
     figures: list[str] = []
     if not args.no_plots:
-        from jaxtrack import plots_sweep
+        from jaxtrack.plots import sweep as plots_sweep
 
         paths = plots_sweep.plot_paper_studies(results, od.stage)
         paths.append(plots_sweep.plot_speed_cant(

@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
-from jaxtrack._io import save_figure
+from jaxtrack.io import save_figure
 
 Columns = dict[str, np.ndarray]
 
@@ -38,7 +38,7 @@ def _new_figure(width: float, height: float) -> Figure:
 
 
 def _save(fig: Figure, path: str | Path) -> Path:
-    """Write the figure atomically (temporary file renamed into place, jaxtrack._io)."""
+    """Write the figure atomically (temporary file renamed into place, jaxtrack.io)."""
     return save_figure(fig, path, dpi=DPI)
 
 

@@ -57,7 +57,7 @@ def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool
     the work, naming ``option``); the files replace the previous run's as a set at the end.
     """
     import jaxtrack as jt
-    from jaxtrack._reproduce import render_markdown, reproduce
+    from jaxtrack.studies.reproduce import render_markdown, reproduce
 
     vehicle = vehicle or jt.VehicleParams.paper()
     with jt.OutputDir(out, option=option, command="jaxtrack reproduce") as od:
@@ -66,7 +66,7 @@ def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool
         figures = {}
         files = ["reproduction.md", "reproduction.json"]
         if runs:
-            from jaxtrack import plots_active
+            from jaxtrack.plots import active as plots_active
 
             cols = {k: v.columns() for k, v in runs.items()}
             paths = plots_active.plot_active(cols, od / "figures", "reproduction_")
@@ -91,7 +91,7 @@ def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool
 
 def run(args: argparse.Namespace) -> int:
     """Run the ``reproduce`` command; returns the exit status."""
-    from jaxtrack.commands import _args
+    from jaxtrack.cli import args as _args
 
     _args.positive("--speed", args.speed, "m/s")
     rep = write_report(args.out, speed=args.speed, simulate=not args.no_sim,

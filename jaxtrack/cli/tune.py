@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     the results replace the previous run's in ``--out`` as a set (:class:`jaxtrack.OutputDir`).
     """
     import jaxtrack as jt
-    from jaxtrack.commands import _args
+    from jaxtrack.cli import args as _args
 
     vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
                if args.vehicle else None)

@@ -28,7 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "track inspection vehicle is built in).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"jaxtrack.commands.{name}").add_parser(sub)
+        importlib.import_module(f"jaxtrack.cli.{name}").add_parser(sub)
     return parser
 
 

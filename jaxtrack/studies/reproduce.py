@@ -5,7 +5,7 @@ body eigenvalues, the gain K of eq. (11) and the active eigenvalues) and the num
 printed design data imply (the LQR gain of the printed Q and R), puts them side by side with
 relative errors, and checks whether the printed numbers are consistent with one another.
 :func:`render_markdown` turns the result into docs/reproduction.md. The figures are drawn by
-``jaxtrack.plots_active`` (the library never imports plotting); the CLI passes their paths in.
+``jaxtrack.plots.active`` (the library never imports plotting); the CLI passes their paths in.
 
 Relative error of an eigenvalue: ``|lambda_model - lambda_printed| / |lambda_printed|``, after
 pairing model and printed values by the assignment that minimises the summed relative error.
@@ -20,7 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from ._guidance import (
+from jaxtrack.model.params import (
+    PAPER_ACTIVE_EIGENVALUES,
+    PAPER_PASSIVE_EIGENVALUES,
+    VehicleParams,
+    assumptions,
+)
+from jaxtrack.numerics.linear import body_model, linearize, modes
+from jaxtrack.studies.guidance import (
     COLUMN_ORDERS,
     PAPER_K_PRINTED,
     PAPER_Q_DIAG,
@@ -28,13 +35,6 @@ from ._guidance import (
     inverse_lqr,
     lqr_gain,
     paper_gain,
-)
-from ._linear import body_model, linearize, modes
-from ._params import (
-    PAPER_ACTIVE_EIGENVALUES,
-    PAPER_PASSIVE_EIGENVALUES,
-    VehicleParams,
-    assumptions,
 )
 
 MODEL_LABELS = {

@@ -13,7 +13,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from jaxtrack._io import save_figure
+from jaxtrack.io import save_figure
 
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")

@@ -1,7 +1,7 @@
 """Sweep grids and results: axis validation, the summary quantities, :class:`SweepResult`.
 
 The grid side of :func:`jaxtrack.sweep` (what may be swept, with which units, how results are
-named and written); the computation is in :mod:`jaxtrack._sweep`.
+named and written); the computation is in :mod:`jaxtrack.studies.sweep`.
 """
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import write_csv, write_json
-from ._params import FIELDS, toml_key
-from ._track import Track
+from jaxtrack.io import write_csv, write_json
+from jaxtrack.model.params import FIELDS, toml_key
+from jaxtrack.model.track import Track
 
 UNITS_ORDER = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 #: Time series reduced to summaries (names and units as in :func:`jaxtrack.Trajectory.columns`).

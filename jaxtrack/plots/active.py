@@ -15,7 +15,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from jaxtrack._io import save_figure
+from jaxtrack.io import save_figure
 
 Columns = dict[str, np.ndarray]
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
@@ -45,7 +45,7 @@ def _shade_curve(ax, cols: Columns) -> None:
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    """Write the figure atomically (temporary file renamed into place, jaxtrack._io)."""
+    """Write the figure atomically (temporary file renamed into place, jaxtrack.io)."""
     return save_figure(fig, path)
 
 

@@ -91,7 +91,8 @@ def steady_design(track, s0: float, s1: float) -> dict[str, Any]:
 
 def check_arguments(args: argparse.Namespace) -> None:
     """The value checks of ``simulate`` (before any file is read or any work starts)."""
-    from jaxtrack.commands import _args, active
+    from jaxtrack.cli import active
+    from jaxtrack.cli import args as _args
 
     _args.positive("--speed", args.speed, "m/s")
     _args.positive("--dt-save", args.dt_save, "s")
@@ -116,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import jaxtrack as jt
-    from jaxtrack.commands import _args, active
+    from jaxtrack.cli import active
+    from jaxtrack.cli import args as _args
 
     check_arguments(args)
     vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)

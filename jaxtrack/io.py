@@ -51,7 +51,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from ._dynamics import TIRE_NAMES
+from jaxtrack.model.dynamics import TIRE_NAMES
 
 
 def unit_labels(direction: int) -> list[str]:

@@ -50,7 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def check_arguments(args: argparse.Namespace) -> None:
     """Refuse bad controller options before any work (each error names the option and unit)."""
-    from jaxtrack.commands._args import positive
+    from jaxtrack.cli.args import positive
 
     kind = args.controller
     if args.q is not None:
@@ -81,7 +81,7 @@ def check_arguments(args: argparse.Namespace) -> None:
 def make_controller(args: argparse.Namespace, vehicle, speed: float):
     """The :class:`~jaxtrack.Controller` the options ask for (None: passive)."""
     import jaxtrack as jt
-    from jaxtrack._guidance import PAPER_Q_DIAG, PAPER_R
+    from jaxtrack.studies.guidance import PAPER_Q_DIAG, PAPER_R
 
     check_arguments(args)
     if args.controller == "none":
@@ -126,11 +126,11 @@ def run_active(args: argparse.Namespace, controller, vehicle, track, settings, p
     jt.write_csv(out / "active_vs_passive.csv", jt.side_by_side(passive, active))
     written = ["active_vs_passive.csv"]
     if plots:
-        from jaxtrack import plots_active
+        from jaxtrack.plots import active as plots_active
 
         runs = {"passive": passive.columns(), f"active ({args.controller})": active.columns()}
         written += [out.relative(p) for p in plots_active.plot_active(runs, out.stage)]
-    from jaxtrack._reproduce import simulation_table
+    from jaxtrack.studies.reproduce import simulation_table
 
     table = simulation_table({"passive": passive, "active": active})
     return written, {"controller": describe(args, controller), "wall_time_s": wall,

@@ -32,11 +32,21 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from ._dynamics import Model, track_sample
-from ._io import unit_labels
-from ._params import FIELDS, VehicleParams
-from ._simulate import main_curve_direction
-from ._sweep_result import (
+from jaxtrack.io import unit_labels
+from jaxtrack.model.dynamics import Model, track_sample
+from jaxtrack.model.params import FIELDS, VehicleParams
+from jaxtrack.model.track import Track
+from jaxtrack.numerics import exponential
+from jaxtrack.numerics.rollout import (
+    IMPLICIT,
+    SAFETY,
+    SolverSettings,
+    break_stations,
+    ladder,
+    reachable,
+    rollout,
+)
+from jaxtrack.studies.grid import (
     QUANTITIES,
     UNITS_ORDER,
     SweepResult,
@@ -47,17 +57,7 @@ from ._sweep_result import (
     summary_names,
     with_values,
 )
-from ._track import Track
-from .numerics import exponential
-from .numerics.rollout import (
-    IMPLICIT,
-    SAFETY,
-    SolverSettings,
-    break_stations,
-    ladder,
-    reachable,
-    rollout,
-)
+from jaxtrack.studies.simulate import main_curve_direction
 
 #: Trace counter of the compiled chunk functions (a test checks that new values do not re-trace).
 TRACES: dict[str, int] = {}

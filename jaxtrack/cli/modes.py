@@ -73,7 +73,7 @@ def format_tables(result: dict[str, Any], speed: float) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run the ``modes`` command; returns the exit status."""
     import jaxtrack as jt
-    from jaxtrack.commands import _args
+    from jaxtrack.cli import args as _args
 
     _args.positive("--speed", args.speed, "m/s")
     vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)

@@ -24,10 +24,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._control import actuator_force
-from ._guide import guiding_tire_force, spring_force
-from ._tires import running_tire_loads
-from ._track import TrackInputs
+from jaxtrack.model.control import actuator_force
+from jaxtrack.model.guide import guiding_tire_force, spring_force
+from jaxtrack.model.tires import running_tire_loads
+from jaxtrack.model.track import TrackInputs
 
 N_UNITS = 4
 N_STATES = 4 + 4 * N_UNITS

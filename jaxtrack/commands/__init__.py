@@ -1,1 +1,0 @@
-"""Sub-commands of the jaxtrack CLI (one module each)."""

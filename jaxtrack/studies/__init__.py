@@ -1,0 +1,2 @@
+"""What users run: single simulations, sweeps, the paper's reproduction, control design from
+the paper. Built on the model and the numerics; imports no interface (CLI, plots)."""
