@@ -155,9 +155,15 @@ def loads(t, x, u, vehicle, track, speed, s0) -> Loads:
     return loads_at(track_sample(track, s0 + speed * t, vehicle), x, u, vehicle, speed)
 
 
-def loads_at(sample: TrackSample, x, u, vehicle, speed) -> Loads:
+def loads_at(sample: TrackSample, x, u, vehicle, speed, linear: bool = False) -> Loads:
     """All forces for plant state ``x`` (20,) and actuator forces ``u`` (4,) [N], given what the
-    model reads of the track (:class:`TrackSample`)."""
+    model reads of the track (:class:`TrackSample`).
+
+    ``linear=True`` (static) replaces the two piecewise laws by their in-contact, inside-the-stop
+    branches (tire ``K delta + C d(delta)/dt``, spring ``F_p + K_g u + C_g du/dt``): the model
+    whose linear part the exponential integrator takes exactly, so that its track forcing is
+    the forcing of an all-in-contact vehicle whatever the rest state (numerics/exponential.py).
+    """
     p, v = vehicle, speed
     ti = sample.inputs
     kap, dkap = ti.curvature, ti.dcurvature_ds
@@ -169,7 +175,10 @@ def loads_at(sample: TrackSample, x, u, vehicle, speed) -> Loads:
     # Guide spring between the arm point on the (yawing) body and the sliding block (D3).
     d = SIDE * (y_e - (y_b + x_i * phi_b))
     dd = SIDE * (dy_e - (dy_b + x_i * dphi_b))
-    F_s = spring_force(-d, -dd, p.F_p, p.K_g, p.C_g, p.u_stop, p.K_stop, p.stop_width)
+    if linear:
+        F_s = p.F_p + p.K_g * (-d) + p.C_g * (-dd)
+    else:
+        F_s = spring_force(-d, -dd, p.F_p, p.K_g, p.C_g, p.u_stop, p.K_stop, p.stop_width)
     F_unit = F_s + u
 
     # Guiding tires at x_i +- l_g against the curved rail (D1, D9); left and right tires at
@@ -179,7 +188,10 @@ def loads_at(sample: TrackSample, x, u, vehicle, speed) -> Loads:
     delta0 = p.F_p / (2 * p.K_gw)  # each of the two tires carries F_p / 2 at rest (D1)
     delta = delta0 + SIDE[:, None] * (y_e[:, None] + TIRE_END * p.l_g * phi_e[:, None] - c)
     ddelta = SIDE[:, None] * (dy_e[:, None] + TIRE_END * p.l_g * dphi_e[:, None] - dc)
-    F_t = guiding_tire_force(delta, ddelta, p.K_gw, p.C_gw, p.contact_width)
+    if linear:
+        F_t = p.K_gw * delta + p.C_gw * ddelta
+    else:
+        F_t = guiding_tire_force(delta, ddelta, p.K_gw, p.C_gw, p.contact_width)
 
     # Running tires, two per axle at +-l_r (D4-D6).
     alpha, F_y, M_z = running_tire_loads(phi_b, dy_b, dphi_b, v, kap, p.K_alpha, p.K_alpha_p,

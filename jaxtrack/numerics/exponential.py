@@ -119,10 +119,19 @@ class Result(NamedTuple):
     nonlinear_steps: Any  # steps taken outside the linear regime (contact, stop, saturation)
 
 
-def _evaluate(sample: TrackSample, y, m):
-    """Right-hand side, loads and felt acceleration in one evaluation of the loads."""
-    u, du = actuator_force(m.controller, y)
-    L = loads_at(sample, y[:N_STATES], u, m.vehicle, m.speed)
+def _evaluate(sample: TrackSample, y, m, linear: bool = False):
+    """Right-hand side, loads and felt acceleration in one evaluation of the loads.
+
+    ``linear``: the in-contact, inside-the-stop, unsaturated branches of every piecewise law
+    (for the forcing ``g``; see :func:`~jaxtrack.model.dynamics.loads_at`).
+    """
+    if linear and m.controller is not None:
+        u_cmd = -(m.controller.K @ (y[:4] if m.controller.K.shape[1] == 4 else y[:N_STATES]))
+        u, du = ((y[N_STATES:N_STATES + 4], (u_cmd - y[N_STATES:N_STATES + 4]) / m.controller.tau)
+                 if m.controller.lag else (u_cmd, jnp.zeros(0, y.dtype)))
+    else:
+        u, du = actuator_force(m.controller, y)
+    L = loads_at(sample, y[:N_STATES], u, m.vehicle, m.speed, linear)
     f = jnp.concatenate([plant_derivative(y[:N_STATES], L, m.vehicle, m.speed), du])
     return f, L, lateral_acceleration(L, m.vehicle)
 
@@ -188,7 +197,7 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     dtype = jnp.result_type(float)
 
     def at_rest(y):  # the right-hand side and the spring forces on straight level track
-        f, L, _ = _evaluate(zero_sample(dtype), y, m)
+        f, L, _ = _evaluate(zero_sample(dtype), y, m, linear=True)
         return f, L.spring_force
 
     A, C_F = jax.jacfwd(at_rest)(jnp.zeros(n, dtype))  # C_F: spring forces per state
@@ -200,8 +209,8 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     W_err = sum(_CUBIC_TERM[k] * mono[k] for k in range(4)) / 6.0
 
     # Forcing at the grid (k = -1 .. N + 1) and at the breaks.
-    def g_of(sample):
-        return _evaluate(sample, jnp.zeros(n, dtype), m)[0]
+    def g_of(sample):  # forcing of the all-in-contact model (a tire may be off at y = 0)
+        return _evaluate(sample, jnp.zeros(n, dtype), m, linear=True)[0]
 
     def dg_of(sample, tangent):  # g, and d g / dt = v d g / ds along the track
         g, dg = jax.jvp(g_of, (sample,), (tangent,))
@@ -219,8 +228,16 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     t_b = jax.lax.stop_gradient((table.breaks - m.s0) / m.speed)  # (B,)
     t_k = (jnp.arange(n_int + 3) - 1.0) * h
     t_read = t_k - LEFT / m.speed  # where the samples were read
-    after = (t_read[:, None] > t_b[None, :]).astype(dtype)  # (N + 3, B)
-    Gc = G - after @ J - (after * (t_k[:, None] - t_b[None, :])) @ D
+    # Sums over the breaks already passed, as step functions of the grid index: scatter each
+    # break's term at its first index and accumulate (O(steps + breaks), not steps x breaks).
+    def passed(first, vals, length):
+        z = jnp.zeros((length + 1,) + vals.shape[1:], dtype)
+        return jnp.cumsum(z.at[jnp.clip(first, 0, length)].add(vals), axis=0)[:length]
+
+    k_after = jnp.searchsorted(t_read, t_b, side="right")  # first sample read after t_b
+    n_k = t_k.shape[0]
+    Gc = (G - passed(k_after, J, n_k) - t_k[:, None] * passed(k_after, D, n_k)
+          + passed(k_after, D * t_b[:, None], n_k))
 
     # Stencil products: F_n = sum_j W_j g_c(t_{n-1+j}), n = 0 .. N - 1 (one batched product).
     F = sum(Gc[j:j + n_int] @ W[j].T for j in range(4))
@@ -232,10 +249,10 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     on_grid = jnp.abs(q - jnp.round(q)) < 1e-9
     n_b = jnp.where(on_grid, jnp.round(q), jnp.floor(q)).astype(int)  # step holding the break
     first_full = jnp.where(on_grid, n_b, n_b + 1)
-    full = (jnp.arange(n_int)[:, None] >= first_full[None, :]).astype(dtype)  # (N, B)
     alpha = J @ M1.T + D @ M2.T * h  # (B, n): h phi1 J + h^2 phi2 D
     beta = D @ M1.T  # h phi1 D, times (t_n - t_b)
-    F = F + full @ alpha + (full * (t_n[:, None] - t_b[None, :])) @ beta
+    F = (F + passed(first_full, alpha, n_int) + t_n[:, None] * passed(first_full, beta, n_int)
+         - passed(first_full, beta * t_b[:, None], n_int))
     a_b = jnp.clip((n_b + 1 - q) * h, 0.0, h)
     partial = ~on_grid & (n_b >= 0) & (n_b < n_int)
     n_b = jnp.clip(n_b, 0, n_int - 1)

@@ -364,7 +364,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     pending = np.ones(n_total, bool)
     level_skip = np.zeros(n_total, bool)  # failed on the ladder: only the reference is left
     est_prev = np.full(n_total, np.nan)  # error estimate at the previous rung
-    compile_s, run_s, n_chunks, interrupted = 0.0, 0.0, 0, False
+    compile_s, run_s, table_s, n_chunks, interrupted = 0.0, 0.0, 0.0, 0, False
     record = []
     t0 = time.perf_counter()
     try:
@@ -400,8 +400,11 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                                 if smoothing == "group" else track)
                         scale = ((length - s0) if duration is None
                                  else float(values["speed"][mem[0]]) * duration)
-                        table = _group_table(tr_g, veh_g, jnp.asarray(s0, float),
-                                             jnp.asarray(scale, float), (n_save - 1) * sub)
+                        tt = time.perf_counter()
+                        table = jax.block_until_ready(_group_table(
+                            tr_g, veh_g, jnp.asarray(s0, float), jnp.asarray(scale, float),
+                            (n_save - 1) * sub))
+                        table_s += time.perf_counter() - tt
                     fixed = _put((vehicle, track, controller, jnp.asarray(s0, float), dur, table),
                                  repl, n_proc)
                 args = (_put(shared, repl, n_proc), members, *fixed)
@@ -475,7 +478,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         "n_groups": len(groups), "devices": [str(d) for d in devices], "n_processes": n_proc,
         "direction": "left" if direction >= 0 else "right",
         "duration": "fixed" if duration is not None else "track length / speed",
-        "s0_m": float(s0), "ties": ties, "compile_s": compile_s, "run_s": run_s,
+        "s0_m": float(s0), "ties": ties, "compile_s": compile_s, "run_s": run_s, "table_s": table_s,
         "total_s": time.perf_counter() - t_start, "failed": int(failed.sum()),
         "interrupted": interrupted,
         "members_per_level": [int((level_out == i).sum()) for i in range(len(levels))],
