@@ -136,9 +136,9 @@ def worker_jaxtrack(args) -> dict:
     import jax
 
     import jaxtrack as jt
-    from jaxtrack._io import unit_labels
-    from jaxtrack._simulate import main_curve_direction
-    from jaxtrack._sweep_result import UNITS_ORDER
+    from jaxtrack.io import unit_labels
+    from jaxtrack.studies.grid import UNITS_ORDER
+    from jaxtrack.studies.simulate import main_curve_direction
 
     n = args.n
     load0 = _load()
@@ -264,7 +264,7 @@ def worker_floor(args) -> dict:
     from jax.flatten_util import ravel_pytree
 
     import jaxtrack as jt
-    from jaxtrack._dynamics import field_at, outputs_at, zero_sample
+    from jaxtrack.model.dynamics import field_at, outputs_at, zero_sample
 
     veh, tr = jt.VehicleParams.paper(), jt.Track.paper()
     n, L = args.n, float(tr.length)
@@ -354,8 +354,8 @@ def worker_breakdown(args) -> dict:
     import jax.numpy as jnp
 
     import jaxtrack as jt
-    from jaxtrack._sweep import _group_table
     from jaxtrack.numerics import exponential
+    from jaxtrack.studies.sweep import _group_table
 
     veh, tr = jt.VehicleParams.paper(), jt.Track.paper()
     L, n = tr.length, args.n
