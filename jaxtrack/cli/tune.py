@@ -125,8 +125,13 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--steps {args.steps} must be >= 0")
     _args.at_least("--n-save", args.n_save, 2, "the number of saved samples")
     _args.at_least("--log-every", args.log_every, 0, "the progress interval (steps)")
-    _args.fraction("--rtol", args.rtol)
-    _args.positive("--atol", args.atol, "", "the absolute tolerance (state units)")
+    if args.rtol is not None:
+        _args.fraction("--rtol", args.rtol)
+    if args.atol is not None:
+        _args.positive("--atol", args.atol, "", "the absolute tolerance (state units)")
+    if args.guide_force_tol is not None:
+        _args.positive("--guide-force-tol", args.guide_force_tol, "N",
+                       "the accepted guide-force error")
     _args.positive("--lr", args.lr, "", "the Adam step size")
     for option, value in (("--u-limit", args.u_limit),
                           ("--guide-force-limit", args.guide_force_limit)):
