@@ -9,7 +9,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import jaxtrack as jt
-from jaxtrack.studies import simulate as _simulate
 
 VEH = jt.VehicleParams.paper()
 TRACK = jt.Track.paper()
@@ -20,10 +19,13 @@ N_SAVE = 161
 
 def run(settings):
     model = jt.Model(VEH, TRACK, jnp.asarray(V), jnp.asarray(0.0))
-    sol = jt.solve(model, jnp.asarray(T1), N_SAVE, settings)
-    assert bool(sol.result == _simulate.diffrax.RESULTS.successful)
+    if settings.adaptive:
+        sol = jt.rollout(model, jnp.asarray(T1), N_SAVE, settings)
+    else:  # the exponential integrator held to its tolerance, as simulate does
+        sol, _ = jt.rollout_to_tolerance(model, jnp.asarray(T1), N_SAVE, settings)
+    assert bool(sol.ok) and int(sol.result) == 0
     L, _ = jax.vmap(jt.outputs, in_axes=(0, 0, None))(sol.ts, sol.ys, model)
-    return np.asarray(sol.ys), np.asarray(L.spring_force), int(sol.stats["num_accepted_steps"])
+    return np.asarray(sol.ys), np.asarray(L.spring_force), int(sol.num_steps)
 
 
 @pytest.fixture(scope="module")
@@ -37,12 +39,16 @@ def test_convergence_as_tolerances_tighten(reference):
     _, F_ref, _ = reference
     errors = []
     for rtol in (1e-6, 1e-10):
-        _, F, _ = run(jt.SolverSettings(rtol=rtol, atol=rtol * 1e-2))
+        _, F, _ = run(jt.SolverSettings("tsit5", rtol=rtol, atol=rtol * 1e-2))
         errors.append(np.abs(F - F_ref).max())
     assert errors[0] > 10 * errors[1]
     assert errors[1] < 1e-6
-    _, F, _ = run(jt.SolverSettings())
+    # the adaptive reference at its default (0.01 N: rtol 1e-8, atol 1e-11)
+    _, F, _ = run(jt.SolverSettings("tsit5"))
     assert np.abs(F - F_ref).max() < 1e-4  # N, on forces of ~3000 N
+    # the default exponential integrator, held to its default 0.01 N
+    _, F, _ = run(jt.SolverSettings())
+    assert np.abs(F - F_ref).max() < 0.01
 
 
 def test_default_solver_agrees_with_scipy_radau(reference):
@@ -54,7 +60,7 @@ def test_default_solver_agrees_with_scipy_radau(reference):
     sol = solve_ivp(lambda t, y: np.asarray(f(t, y)), (0.0, T1), np.zeros(20), method="Radau",
                     t_eval=ts, rtol=1e-10, atol=1e-13, jac=lambda t, y: np.asarray(J(t, y)))
     assert sol.success
-    y, F, _ = run(jt.SolverSettings())
+    y, F, _ = run(jt.SolverSettings("tsit5"))
     scale = np.abs(sol.y.T).max(axis=0)
     rel = np.abs(y - sol.y.T).max(axis=0) / scale
     assert rel.max() < 1e-6, dict(zip(jt.STATE_NAMES, rel, strict=True))
@@ -67,7 +73,7 @@ def test_default_solver_agrees_with_scipy_radau(reference):
 def test_max_steps_failure_names_the_time():
     msg = r"t = .* s \(s = .* m\): The maximum number of solver steps"
     with pytest.raises(jt.SimulationError, match=msg):
-        jt.simulate(VEH, TRACK, V, settings=jt.SolverSettings(max_steps=100))
+        jt.simulate(VEH, TRACK, V, settings=jt.SolverSettings("tsit5", max_steps=100))
 
 
 def test_non_finite_initial_state_is_an_error():
@@ -90,7 +96,7 @@ def test_failure_mid_run_reports_time_and_station():
     with pytest.raises(jt.SimulationError) as err:
         # a small step budget: a NaN right-hand side is retried with ever smaller steps
         jt.simulate(VEH, track, V, t1=1.0, dt_save=0.05,
-                    settings=jt.SolverSettings(max_steps=2000))
+                    settings=jt.SolverSettings("tsit5", max_steps=2000))
     msg = str(err.value)
     # the front tires meet the NaN first, at s = 10 - l_x - l_g; last good save just before
     t_good = float(msg.split("t = ")[1].split(" s")[0])
@@ -105,7 +111,7 @@ def test_bad_speed(speed):
 
 
 def test_bad_settings_and_shapes():
-    with pytest.raises(ValueError, match="solver must be one of"):
+    with pytest.raises(ValueError, match="solver = 'euler': must be one of"):
         jt.SolverSettings(solver="euler")
     with pytest.raises(ValueError, match="rtol"):
         jt.SolverSettings(rtol=-1.0)
@@ -116,16 +122,19 @@ def test_bad_settings_and_shapes():
 
 
 def test_no_recompile_for_new_parameter_values(monkeypatch):
-    traces = []
-    real = _simulate.solve
+    from jaxtrack.numerics import exponential
 
-    def counting(*a, **k):
+    traces = []
+    real = exponential.integrate
+
+    def counting(*a, **k):  # runs only while the rollout is being traced
         traces.append(1)
         return real(*a, **k)
 
-    monkeypatch.setattr(_simulate, "solve", counting)
+    monkeypatch.setattr(exponential, "integrate", counting)
     track = jt.Track.from_segments([jt.Straight(20.0)])
-    jt.simulate(VEH, track, V, dt_save=0.05)
+    jt.simulate(VEH, track, V, dt_save=0.0437)  # a sample count no other test compiles
     n = len(traces)
-    jt.simulate(VEH.replace(K_g=300e3, m_b=7000.0), track, V, dt_save=0.05)
+    assert n >= 1
+    jt.simulate(VEH.replace(K_g=300e3, m_b=7000.0), track, V, dt_save=0.0437)
     assert len(traces) == n  # same shapes, new values: the compiled run is reused

@@ -153,9 +153,11 @@ def test_new_values_of_the_same_shape_do_not_recompile(expo, track):
 def test_chunked_equals_unchunked_and_histories(expo, track):
     res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE,
                    chunk_size=3, histories=True, progress=False)
-    assert res.info["n_chunks"] == 2 and expo.info["n_chunks"] == 1
+    assert res.info["levels"][0]["chunks"] == 2 and expo.info["levels"][0]["chunks"] == 1
     for key in expo.summary:
-        np.testing.assert_allclose(res.summary[key], expo.summary[key], rtol=1e-12, atol=0)
+        # the error estimate's last digits follow the batch's rounding (see the sharded test)
+        rtol = 1e-6 if key == "error_estimate_N" else 1e-12
+        np.testing.assert_allclose(res.summary[key], expo.summary[key], rtol=rtol, atol=0)
     h = res.histories["lat_accel_body_m_s2"]
     assert h.shape == (2, 2, N_SAVE)
     i = np.argmax(np.abs(h), axis=-1)
@@ -187,8 +189,11 @@ def test_sharded_over_four_cpu_devices_equals_one_device(expo, tmp_path):
     data = json.loads(out.read_text())
     assert len(data["devices"]) == 4 and data["chunk"] == 4
     for key, v in data["summary"].items():
+        # the error estimate is a maximum of small differences (cancellation): its last
+        # digits follow the batch's rounding; every physical result agrees to 1e-12
+        rtol = 1e-6 if key == "error_estimate_N" else 1e-12
         np.testing.assert_allclose(np.asarray(v, float), np.asarray(expo.summary[key], float),
-                                   rtol=1e-12, atol=1e-300, err_msg=key)
+                                   rtol=rtol, atol=1e-300, err_msg=key)
 
 
 # ----------------------------------------------------------------- failed members

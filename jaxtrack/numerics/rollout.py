@@ -254,7 +254,7 @@ def _adaptive(model, t1, n_save, settings, observe, y0):
         y0=y0, args=model, saveat=diffrax.SaveAt(ts=ts), stepsize_controller=controller,
         max_steps=settings.max_steps, throw=False, adjoint=ADJOINTS[settings.adjoint]())
     ok = (sol.result == diffrax.RESULTS.successful) & jnp.all(jnp.isfinite(sol.ys))
-    ys = jnp.where(ok, sol.ys, jnp.nan)  # a failed solve never passes on numbers
+    ys = sol.ys  # after a failure diffrax fills inf: with ok False, never taken as numbers
     observed = jax.vmap(lambda t, y: observe(*outputs(t, y, model), y))(ts, ys)
     code = jnp.asarray(sol.result._value, int)  # noqa: SLF001  (diffrax's enumeration value)
     return Rollout(ts, ys, observed, ok, sol.stats["num_accepted_steps"],

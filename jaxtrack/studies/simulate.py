@@ -157,10 +157,13 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
 
 
 def result_message(code) -> str:
-    """The human-readable text of a diffrax result code."""
+    """The human-readable text of a diffrax result code (an int, or diffrax's own value)."""
     import diffrax
 
-    text = str(diffrax.RESULTS[int(code)]) if not hasattr(code, "_value") else str(code)
+    if isinstance(code, int | np.integer) or np.ndim(np.asarray(code, dtype=object)) == 0 \
+            and hasattr(code, "dtype"):
+        return diffrax.RESULTS._index_to_message[int(code)]  # noqa: SLF001
+    text = str(code)  # a diffrax RESULTS item
     return text.split("<", 1)[1].rstrip(">") if "<" in text else text
 
 

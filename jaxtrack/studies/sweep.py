@@ -373,7 +373,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
             todo = [g[pending[g] & (last | ~level_skip[g])] for g in groups]
             todo = [g for g in todo if g.size]
             if not todo:
-                break
+                continue  # nothing on this rung; members that failed wait for the reference
             lvl_settings = settings if solver == "exponential" else settings.reference()
             shared_table = solver == "exponential"
             cfg = _Config(shared_names, member_names, smoothing, int(n_save), sub, steady_k,
@@ -443,7 +443,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
                 _progress(done, n_lvl, c + 1, len(chunks), t0, progress, solver, sub,
                           final=c + 1 == len(chunks))
             record.append({"solver": solver, "substeps": sub if solver == "exponential" else None,
-                           "members": int(n_lvl)})
+                           "members": int(n_lvl), "chunks": len(chunks)})
     except KeyboardInterrupt:
         interrupted = True
         if progress:
