@@ -1,6 +1,6 @@
 """The ``jaxtrack`` command: thin argument parsing over the library.
 
-Each sub-command lives in its own module under ``jaxtrack/commands/`` and provides
+Each sub-command lives in its own module under ``jaxtrack/cli/`` and provides
 ``add_parser(subparsers)`` (which sets ``func``) ; this file only lists them. The library never
 imports this module.
 """
@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-# One line per sub-command module (jaxtrack/commands/<name>.py).
+# One line per sub-command module (jaxtrack/cli/<name>.py).
 COMMANDS = [
     "simulate",
     "modes",

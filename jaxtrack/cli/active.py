@@ -1,6 +1,6 @@
 """Active guidance options of ``jaxtrack simulate`` (``--controller {none,lqr,paper}``).
 
-Not a sub-command of its own: ``jaxtrack/commands/simulate.py`` calls :func:`add_arguments`
+Not a sub-command of its own: ``jaxtrack/cli/simulate.py`` calls :func:`add_arguments`
 on its parser and :func:`run_active` after its passive run. With a controller, the active run
 is simulated on the same track and time grid, and the passive and active time histories are
 written side by side (``active_vs_passive.csv``, units in the column names) with the paper's

@@ -1,7 +1,7 @@
 """Checks shared by the sub-commands, run before any work starts.
 
 Every error is a ``ValueError`` whose message starts with the option (and the file, for file
-options), the value and its unit; ``jaxtrack/cli.py`` prints it and exits with status 2.
+options), the value and its unit; ``jaxtrack/cli/__init__.py`` prints it and exits with status 2.
 """
 
 from __future__ import annotations

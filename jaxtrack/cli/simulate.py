@@ -57,7 +57,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="adaptive solvers only: relative tolerance (default: from "
                         "--guide-force-tol)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
-    from jaxtrack.commands import active  # --controller {none,lqr,paper} and its options
+    from jaxtrack.cli import active  # --controller {none,lqr,paper} and its options
 
     active.add_arguments(p)
     p.set_defaults(func=run)
