@@ -57,7 +57,8 @@ def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool
     the work, naming ``option``); the files replace the previous run's as a set at the end.
     """
     import jaxtrack as jt
-    from jaxtrack.studies.reproduce import render_markdown, reproduce
+    from jaxtrack.studies.reproduce import reproduce
+    from jaxtrack.studies.reproduce_report import render_markdown
 
     vehicle = vehicle or jt.VehicleParams.paper()
     with jt.OutputDir(out, option=option, command="jaxtrack reproduce") as od:
