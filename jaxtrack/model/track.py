@@ -6,10 +6,13 @@ Everything that is a function of the distance `s` along the track is pure JAX: d
 Sign convention: `y` points left of the direction of travel; curvature is positive in a left
 curve (centre of curvature on `+y`); the cant angle is positive when the left (`+y`) side is
 lowered, so a left curve has positive curvature and positive cant.
+
+One module of ~500 lines on purpose: the segment types with their validity rules, the cubic
+parabola's geometry and `Track`'s single vectorised pass over all segments (`_raw` reads every
+kind) are one evaluation of the alignment; the file format lives in `track_io.py`.
 """
 
 import math
-import tomllib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -31,7 +34,7 @@ def _concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
-def _check(field: str, value, unit: str, rule: str = "> 0") -> None:
+def check_value(field: str, value, unit: str, rule: str = "> 0") -> None:
     """Raise a ValueError naming field, value and unit unless `value` is finite and obeys `rule`."""
     if not _concrete(value):
         return  # traced (e.g. under jax.grad): checked when concrete
@@ -53,7 +56,7 @@ class Straight(eqx.Module):
     length: float | Array
 
     def __check_init__(self):
-        _check("Straight.length", self.length, "m")
+        check_value("Straight.length", self.length, "m")
 
 
 class Transition(eqx.Module):
@@ -89,7 +92,7 @@ class Transition(eqx.Module):
     kind: str = eqx.field(static=True, default="cubic_parabola")
 
     def __check_init__(self):
-        _check("Transition.length", self.length, "m")
+        check_value("Transition.length", self.length, "m")
         if self.kind not in TRANSITION_KINDS:
             raise ValueError(f"Transition.kind = {self.kind!r}: must be one of {TRANSITION_KINDS}")
 
@@ -151,9 +154,9 @@ class Arc(eqx.Module):
     direction: str = eqx.field(static=True, default="left")
 
     def __check_init__(self):
-        _check("Arc.length", self.length, "m")
-        _check("Arc.radius", self.radius, "m")
-        _check("Arc.cant", self.cant, "m", "finite")
+        check_value("Arc.length", self.length, "m")
+        check_value("Arc.radius", self.radius, "m")
+        check_value("Arc.cant", self.cant, "m", "finite")
         if self.direction not in DIRECTIONS:
             raise ValueError(f"Arc.direction = {self.direction!r}: must be one of {DIRECTIONS}")
 
@@ -284,8 +287,8 @@ class Track(eqx.Module):
         segments = tuple(segments)
         if not segments:
             raise ValueError("segments = (): the segment list is empty")
-        _check("Track.cant_base", cant_base, "m")
-        _check("Track.smoothing", smoothing, "m", ">= 0")
+        check_value("Track.cant_base", cant_base, "m")
+        check_value("Track.smoothing", smoothing, "m", ">= 0")
         f = jnp.result_type(float)
         zero = (jnp.zeros((), f), jnp.zeros((), f))
         body = []  # (curvature 1/m, cant angle rad) of each straight and arc; None: transition
@@ -490,32 +493,16 @@ class Track(eqx.Module):
 
         Radius and cant height are recovered from curvature and cant angle, rounded to 15 digits.
         """
+        from jaxtrack.model import track_io
 
-        def num(x, digits=17):
-            return float(f"{float(x):.{digits}g}")
-
-        segs = []
-        for i, kind in enumerate(self.kinds):
-            d = (
-                {"type": kind}
-                if kind in ("straight", "arc")
-                else {"type": "transition", "kind": kind}
-            )
-            d["length_m"] = num(self.seg_length[i])
-            if kind == "arc":
-                k = float(self.curvature_start[i])
-                d["radius_m"] = num(1.0 / abs(k), 15)
-                cant = math.copysign(float(self.cant_base), k) * math.sin(float(self.cant_start[i]))
-                d["cant_m"] = num(cant, 15)
-                d["direction"] = "left" if k > 0 else "right"
-            segs.append(d)
-        return {"name": self.name, "cant_base_m": num(self.cant_base),
-                "smoothing_m": num(self.smoothing), "segment": segs}  # fmt: skip
+        return track_io.to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict) -> "Track":
         """Build from the plain-data description of `to_dict` (the TOML schema)."""
-        return cls.from_segments(**_parse(d))
+        from jaxtrack.model import track_io
+
+        return cls.from_segments(**track_io.parse(d))
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Track":
@@ -525,70 +512,6 @@ class Track(eqx.Module):
         `[[segment]]` tables with `type` = straight (`length_m`), transition (`length_m`, `kind`
         default cubic_parabola) or arc (`length_m`, `radius_m`, `cant_m`, `direction`).
         """
-        with open(path, "rb") as fh:
-            return cls.from_dict(tomllib.load(fh))
+        from jaxtrack.model import track_io
 
-
-# TOML tables: (required keys, optional keys); keys ending in _m are numbers in m.
-_SCHEMA = {
-    "track": (("cant_base_m", "segment"), ("name", "smoothing_m")),
-    "straight": (("type", "length_m"), ()),
-    "transition": (("type", "length_m"), ("kind",)),
-    "arc": (("type", "length_m", "radius_m", "cant_m", "direction"), ()),
-}
-_RULE = {"cant_m": "finite", "smoothing_m": ">= 0"}  # otherwise "> 0"
-
-
-def _fields(where: str, d: dict, table: str) -> dict:
-    """Check the keys and values of one TOML table; errors name key, value, unit and table."""
-    required, optional = _SCHEMA[table]
-    for key in d:
-        if key not in required + optional:
-            raise ValueError(
-                f"{where}: unknown key '{key}' = {d[key]!r}; expected {required + optional}"
-            )
-    for key in required:
-        if key not in d:
-            raise ValueError(
-                f"{where}: missing required key '{key}'" + " (in m)" * key.endswith("_m")
-            )
-    for key, value in d.items():
-        if key == "segment":
-            if not isinstance(value, list) or not value:
-                raise ValueError(
-                    f"{where}: 'segment' = {value!r} must be a non-empty array of tables"
-                )
-        elif not key.endswith("_m"):
-            if not isinstance(value, str):
-                raise ValueError(f"{where}: '{key}' = {value!r} must be a string")
-        elif isinstance(value, bool) or not isinstance(value, int | float):
-            raise ValueError(f"{where}: '{key}' = {value!r} must be a number in m")
-        else:
-            _check(f"{where}: '{key}'", value, "m", _RULE.get(key, "> 0"))
-    return d
-
-
-def _parse(d: dict) -> dict:
-    """Validate the TOML schema and turn it into `Track.from_segments` arguments."""
-    _fields("track", d, "track")
-    segments = []
-    for i, sd in enumerate(d["segment"]):
-        where = f"segment[{i}]"
-        typ = sd.get("type") if isinstance(sd, dict) else None
-        if typ not in ("straight", "transition", "arc"):
-            raise ValueError(f"{where}: 'type' = {typ!r} must be straight, transition or arc")
-        v = _fields(f"{where} ({typ})", sd, typ)
-        try:
-            if typ == "straight":
-                segments.append(Straight(float(v["length_m"])))
-            elif typ == "transition":
-                segments.append(Transition(float(v["length_m"]), v.get("kind", "cubic_parabola")))
-            else:
-                args = (float(v[k]) for k in ("length_m", "radius_m", "cant_m"))
-                segments.append(Arc(*args, v["direction"]))
-        except ValueError as e:
-            raise ValueError(f"{where}: {e}") from None
-    smoothing, name = float(d.get("smoothing_m", 2.0)), d.get("name", "track")
-    return dict(
-        segments=segments, cant_base=float(d["cant_base_m"]), smoothing=smoothing, name=name
-    )
+        return cls.from_dict(track_io.read_toml(path))
