@@ -1,6 +1,10 @@
 """Open-format output of runs (named columns with units, CSV, JSON summaries), and the one
 way jaxtrack writes files.
 
+One module of ~470 lines on purpose: it is the one way jaxtrack writes files (the protocol
+below, documented once here) with the named columns and summaries it writes for a run; a fifth
+of it is documentation.
+
 Writing files
 -------------
 Every file jaxtrack writes (CSV, JSON, TOML, Markdown, PNG) goes through :func:`atomic_path`:

@@ -1,11 +1,15 @@
 """Parameter sweeps: the model over a grid of speeds and parameters, in one compiled call.
 
+One module of ~490 lines on purpose: :func:`sweep` (240 lines, a fifth of them its docstring)
+and the chunk function it compiles share one static plan (``_Config``, the compilation key) and
+one cache of compiled chunks; the grid, its checks and the result type live in ``grid.py``.
+
 ``sweep(vehicle, track, speeds=..., K_g=..., l_x=...)`` runs the Cartesian product of the
 speeds and of any numeric :class:`~jaxtrack.VehicleParams` fields (and the track's
 ``smoothing``) through the one rollout (:func:`jaxtrack.numerics.rollout.rollout`), vmapped,
 split into equal chunks (one compilation per chunk shape), with the batch axis sharded over
 every device, and returns the peak and steady-curve values of the Figure 3 quantities as arrays
-with named axes (:class:`~jaxtrack.SweepResult`; grid and result in ``_sweep_result``).
+with named axes (:class:`~jaxtrack.SweepResult`; grid and result in ``jaxtrack.studies.grid``).
 
 Numerics (docs/sweeps.md): every member runs over its own duration ``t1 = (L - s0) / v`` and is
 saved at the same fractions ``tau = t / t1``, so its C.G. is at the same stations whatever its
