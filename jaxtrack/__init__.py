@@ -15,6 +15,7 @@ _jax.config.update("jax_enable_x64", True)
 from jaxtrack.io import OutputDir as OutputDir
 from jaxtrack.io import read_csv as read_csv
 from jaxtrack.io import save_figure as save_figure
+from jaxtrack.io import summarize as summarize
 from jaxtrack.io import write_csv as write_csv
 from jaxtrack.io import write_json as write_json
 from jaxtrack.io import write_text as write_text
