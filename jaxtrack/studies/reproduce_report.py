@@ -1,6 +1,6 @@
-"""The reproduction report of section 4 as Markdown, from :func:`jaxtrack.studies.reproduce.
-reproduce`'s dict (``jaxtrack reproduce`` writes it as docs/reproduction.md, with the dict as
-its JSON twin).
+"""The reproduction report of section 4 as Markdown, from the dict of
+:func:`jaxtrack.studies.reproduce.reproduce` (``jaxtrack reproduce`` writes it as
+docs/reproduction.md, with the dict as its JSON twin).
 
 One function, one document: the text is written around the numbers, section by section.
 """
