@@ -1,4 +1,4 @@
-"""Tests of jaxtrack.numerics.riccati: SciPy reference, derivatives, batching and failure discipline."""
+"""Tests of jaxtrack.numerics.riccati: SciPy reference, derivatives, batching, failures."""
 
 from pathlib import Path
 

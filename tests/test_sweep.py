@@ -144,7 +144,8 @@ def test_exponential_matches_adaptive(expo, adaptive):
 
 def test_new_values_of_the_same_shape_do_not_recompile(expo, track):
     before = dict(_sweep.TRACES)
-    res = jt.sweep(track=track, speeds=[16.0, 19.0], K_g=[210e3, 230e3], n_save=N_SAVE, progress=False)
+    res = jt.sweep(track=track, speeds=[16.0, 19.0], K_g=[210e3, 230e3], n_save=N_SAVE,
+                   progress=False)
     assert dict(_sweep.TRACES) == before
     assert res.info["compile_s"] == 0.0
     assert not res.failed.any()
@@ -175,7 +176,8 @@ def test_sharded_over_four_cpu_devices_equals_one_device(expo, tmp_path):
         sys.path.insert(0, {str(Path(__file__).parent)!r})
         from test_sweep import short_track
         assert len(jax.devices()) == 4, jax.devices()
-        res = jt.sweep(track=short_track(), speeds={SPEEDS}, K_g={K_G}, n_save={N_SAVE}, progress=False)
+        res = jt.sweep(track=short_track(), speeds={SPEEDS}, K_g={K_G}, n_save={N_SAVE},
+                       progress=False)
         json.dump({{"devices": res.info["devices"], "chunk": res.info["chunk_size"],
                    "summary": {{k: np.asarray(v, float).tolist()
                                for k, v in res.summary.items()}}}},

@@ -151,7 +151,8 @@ def run(args: argparse.Namespace) -> int:
         summary["run"] = {
             "command": "jaxtrack simulate",
             "speed_m_s": float(args.speed),
-            "dt_save_s": float(args.dt_save),
+            "dt_save_s": float(traj.t[1] - traj.t[0]),  # the spacing used (<= --dt-save)
+            "dt_save_requested_s": float(args.dt_save),
             "vehicle_file": str(args.vehicle) if args.vehicle else None,
             "track_file": str(args.track) if args.track else None,
             "vehicle": vehicle.as_floats(),

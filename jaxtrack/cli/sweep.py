@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -140,6 +141,12 @@ def run(args: argparse.Namespace) -> int:
         names = [out.relative(p) for p in paths]
     print(format_table(res))
     print(f"wrote {len(names)} files to {args.out}/: {', '.join(names)}")
+    if res.info.get("interrupted"):  # Ctrl-C: the finished runs were written, the rest failed
+        n_done = int((~res.failed).sum())
+        print(f"jaxtrack sweep: interrupted: {n_done} of {res.failed.size} runs finished and "
+              "written; the others are marked failed (axes.json: info.interrupted = true)",
+              file=sys.stderr)
+        return 130
     return 0
 
 

@@ -1,5 +1,8 @@
 """Continuous algebraic Riccati equation (CARE) and LQR in pure JAX, with implicit derivatives.
 
+(One piece, ~450 lines: the solve, its implicit derivative and the checks that name a failure
+share the scaling and the residual definitions; split, each part would re-derive them.)
+
 Solves $A^\\top P + P A - P G P + Q = 0$, $G = B R^{-1} B^\\top$, for the stabilising $P$
 (the one that makes $A - GP$ Hurwitz). Q may be any symmetric matrix, indefinite included: as
 $G \\succeq 0$, a stabilising solution exists, and is then unique, iff (A, B) is stabilisable
