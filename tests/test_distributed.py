@@ -108,7 +108,10 @@ def test_two_process_sweep_equals_one_process(tmp_path):
             have = got[f"summary/{key}"]
             assert have.shape == np.shape(want), (i, key)
             if np.issubdtype(np.asarray(want).dtype, np.floating):
-                np.testing.assert_allclose(have, want, rtol=1e-12, atol=0,
+                # the error estimate is a maximum of small differences: its last digits follow
+                # the batch's rounding (2e-10 relative measured); every physical result 1e-12
+                rtol = 1e-6 if key == "error_estimate_N" else 1e-12
+                np.testing.assert_allclose(have, want, rtol=rtol, atol=0,
                                            err_msg=f"process {i}: {key}")
             else:  # booleans (contact_lost) and step counts: exactly
                 np.testing.assert_array_equal(have, want, err_msg=f"process {i}: {key}")
