@@ -19,28 +19,6 @@ import jaxtrack as jt
 import jaxtrack.io as _io
 from jaxtrack.cli import main
 
-SHORT_TRACK_TOML = """
-name = "short"
-cant_base_m = 1.7196590348367657
-smoothing_m = 2.0
-
-[[segment]]
-type = "straight"
-length_m = 10.0
-
-[[segment]]
-type = "transition"
-kind = "cubic_parabola"
-length_m = 20.0
-
-[[segment]]
-type = "arc"
-length_m = 30.0
-radius_m = 720.0
-cant_m = 0.090
-direction = "left"
-"""
-
 
 def visible(d):
     """Relative paths of the non-hidden files under ``d``."""
@@ -286,11 +264,11 @@ def test_tune_tolerances_are_checked(tmp_path, capsys):
 # --------------------------------------------------------- real runs into one directory
 
 
-def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys):
+def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys,
+                                                               short_track_file):
     """Items 5 and 6 with real (short-track) runs: PNGs of an earlier run do not survive a
     --no-plots run, and a refused run leaves the previous complete set."""
-    track = tmp_path / "short.toml"
-    track.write_text(SHORT_TRACK_TOML)
+    track = short_track_file
     d = tmp_path / "D"
     # tsit5: the cheapest compile (the outputs, not the integrator, are under test here)
     base = ["simulate", "--track", str(track), "--dt-save", "0.05", "--solver", "tsit5",

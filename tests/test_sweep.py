@@ -274,37 +274,15 @@ def test_cli_value_parsing():
         parse_param("K_g")
 
 
-SHORT_TRACK_TOML = """
-name = "short"
-cant_base_m = 1.7196590348367657
-smoothing_m = 2.0
-
-[[segment]]
-type = "straight"
-length_m = 10.0
-
-[[segment]]
-type = "transition"
-kind = "cubic_parabola"
-length_m = 20.0
-
-[[segment]]
-type = "arc"
-length_m = 30.0
-radius_m = 720.0
-cant_m = 0.090
-direction = "left"
-"""
 
 
 @pytest.mark.slow
-def test_cli_sweep_writes_results_and_figures(tmp_path, capsys):
+def test_cli_sweep_writes_results_and_figures(tmp_path, capsys, short_track_file):
     from jaxtrack.cli import main
 
-    (tmp_path / "short.toml").write_text(SHORT_TRACK_TOML)
     out = tmp_path / "out"
     rc = main(["sweep", "--param", "K_g=200e3:240e3:2", "--speeds", "15,20", "--track",
-               str(tmp_path / "short.toml"), "--n-save", str(N_SAVE), "--out", str(out),
+               str(short_track_file), "--n-save", str(N_SAVE), "--out", str(out),
                "--no-progress"])
     assert rc == 0
     for name in ("sweep.csv", "axes.json", "summary.json", "effect_speed.png",

@@ -119,6 +119,12 @@ class Result(NamedTuple):
     nonlinear_steps: Any  # steps taken outside the linear regime (contact, stop, saturation)
 
 
+def _unclipped_command(m, y):
+    """The feedback command ``-K x`` before the actuator limit [N], (4,)."""
+    K = m.controller.K
+    return -(K @ (y[:4] if K.shape[1] == 4 else y[:N_STATES]))
+
+
 def _evaluate(sample: TrackSample, y, m, linear: bool = False):
     """Right-hand side, loads and felt acceleration in one evaluation of the loads.
 
@@ -126,7 +132,7 @@ def _evaluate(sample: TrackSample, y, m, linear: bool = False):
     (for the forcing ``g``; see :func:`~jaxtrack.model.dynamics.loads_at`).
     """
     if linear and m.controller is not None:
-        u_cmd = -(m.controller.K @ (y[:4] if m.controller.K.shape[1] == 4 else y[:N_STATES]))
+        u_cmd = _unclipped_command(m, y)
         u, du = ((y[N_STATES:N_STATES + 4], (u_cmd - y[N_STATES:N_STATES + 4]) / m.controller.tau)
                  if m.controller.lag else (u_cmd, jnp.zeros(0, y.dtype)))
     else:
@@ -145,7 +151,7 @@ def _linear_regime(L, y, m):
     spring = jnp.all(jnp.abs(L.spring_deflection) < p.u_stop - p.stop_width)
     ok = tire & spring
     if m.controller is not None:
-        u_cmd = -(m.controller.K @ (y[:4] if m.controller.K.shape[1] == 4 else y[:N_STATES]))
+        u_cmd = _unclipped_command(m, y)
         ok = ok & jnp.all(jnp.abs(u_cmd) < m.controller.u_max)
     return ok
 

@@ -160,11 +160,10 @@ def result_message(code) -> str:
     """The human-readable text of a diffrax result code (an int, or diffrax's own value)."""
     import diffrax
 
-    if isinstance(code, int | np.integer) or np.ndim(np.asarray(code, dtype=object)) == 0 \
-            and hasattr(code, "dtype"):
-        return diffrax.RESULTS._index_to_message[int(code)]  # noqa: SLF001
-    text = str(code)  # a diffrax RESULTS item
-    return text.split("<", 1)[1].rstrip(">") if "<" in text else text
+    text = str(code)  # a diffrax RESULTS item prints as "RESULTS<message>", a code as digits
+    if "<" in text:
+        return text.split("<", 1)[1].rstrip(">")
+    return diffrax.RESULTS._index_to_message[int(code)]  # noqa: SLF001
 
 
 def _raise_on_failure(r, v, s0, how) -> None:
