@@ -14,13 +14,16 @@ import argparse
 import contextlib
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+if TYPE_CHECKING:  # numpy is imported where it is used: --help starts without it
+    import numpy as np
 
 
 def parse_values(text: str, option: str) -> np.ndarray:
     """``start:stop:num`` (inclusive linspace), a comma list ``a,b,c`` or one number."""
+    import numpy as np
+
     t = text.strip()
     try:
         if ":" in t:
@@ -152,6 +155,8 @@ def run(args: argparse.Namespace) -> int:
 
 def format_table(res) -> str:
     """A plain-text table of the main peaks, one row per grid point."""
+    import numpy as np
+
     names = list(res.axes)
     mesh = np.meshgrid(*res.axes.values(), indexing="ij")
     cols = [("peak_lat_accel_body_m_s2", "a_peak m/s2", 1.0),
