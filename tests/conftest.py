@@ -1,8 +1,14 @@
+import os
+
 import jax
 import pytest
 
-# float64 for every test, whatever the import order (jaxtrack also enables it on import).
+# float64 for every test, whatever the import order (jaxtrack also enables it on first use).
 jax.config.update("jax_enable_x64", True)
+# The command line's persistent compilation cache stays off in the tests (and in the commands
+# they start): nothing is written to the user's cache directory (tests/test_cache.py turns it
+# on in a temporary one).
+os.environ["JAXTRACK_NO_CACHE"] = "1"
 
 
 # The 60 m test track (10 m straight, 20 m cubic parabola, 30 m of R = 720 m with 90 mm cant)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 # One line per sub-command module (jaxtrack/cli/<name>.py).
@@ -28,12 +29,19 @@ def build_parser() -> argparse.ArgumentParser:
                     "track inspection vehicle is built in).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in COMMANDS:
-        importlib.import_module(f"jaxtrack.cli.{name}").add_parser(sub)
+        p = importlib.import_module(f"jaxtrack.cli.{name}").add_parser(sub)
+        p.add_argument("--no-cache", action="store_true",
+                       help="do not use the persistent compilation cache (default: on, in "
+                            "$JAXTRACK_CACHE_DIR, $XDG_CACHE_HOME/jaxtrack or ~/.cache/jaxtrack; "
+                            "JAXTRACK_NO_CACHE=1 also turns it off)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from jaxtrack.cli import cache
+
+    cache.enable(cache.cache_dir(os.environ, args.no_cache))
     try:
         return int(args.func(args) or 0)
     except (ValueError, RuntimeError, OSError) as e:  # clear message, no traceback

@@ -119,9 +119,14 @@ def run_active(args: argparse.Namespace, controller, vehicle, track, settings, p
 
     if controller is None:
         return [], None
+    from jaxtrack.cli import status
+
     t0 = time.perf_counter()
-    active = jt.simulate(vehicle, track, args.speed, controller=controller,
-                         dt_save=args.dt_save, settings=settings)
+    with status.step("simulate", f"running the active rollout (--controller "
+                     f"{args.controller}; it compiles on first use)"):
+        active = jt.simulate(vehicle, track, args.speed, controller=controller,
+                             dt_save=args.dt_save, settings=settings)
+        active.t.block_until_ready()
     wall = time.perf_counter() - t0
     jt.write_csv(out / "active_vs_passive.csv", jt.side_by_side(passive, active))
     written = ["active_vs_passive.csv"]
@@ -129,7 +134,8 @@ def run_active(args: argparse.Namespace, controller, vehicle, track, settings, p
         from jaxtrack.plots import active as plots_active
 
         runs = {"passive": passive.columns(), f"active ({args.controller})": active.columns()}
-        written += [out.relative(p) for p in plots_active.plot_active(runs, out.stage)]
+        written += [out.relative(p) for p in plots_active.plot_active(
+            runs, out.stage, track=track, vehicle=vehicle)]
     from jaxtrack.studies.reproduce import simulation_table
 
     table = simulation_table({"passive": passive, "active": active})

@@ -78,7 +78,11 @@ def run(args: argparse.Namespace) -> int:
     _args.positive("--speed", args.speed, "m/s")
     vehicle = (_args.load("--vehicle", jt.VehicleParams.from_toml, args.vehicle)
                if args.vehicle else jt.VehicleParams())
-    result = analyse(vehicle, args.speed, tuple(args.gain))
+    from jaxtrack.cli import status
+
+    with status.step("modes", f"linearising the model at {args.speed:g} m/s and solving the "
+                     "eigenvalue problems"):
+        result = analyse(vehicle, args.speed, tuple(args.gain))
     if args.json:
         print(json.dumps({"speed_m_s": args.speed, "models": result}, indent=2))
     else:

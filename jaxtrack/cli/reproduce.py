@@ -40,13 +40,21 @@ RUN_LABELS = ("passive", "active, printed K", "active, LQR of printed Q, R")
 
 
 def simulate_runs(vehicle, speed: float, dt_save: float = 0.01):
-    """The passive run and the two active runs on the paper's track."""
+    """The passive run and the two active runs on the paper's track (a status line before
+    each, on stderr: each compiles its rollout on first use)."""
     import jaxtrack as jt
+    from jaxtrack.cli import status
 
     track = jt.Track.paper()
-    ctrls = (None, jt.paper_controller(), jt.lqr_controller(vehicle, speed))
-    return {label: jt.simulate(vehicle, track, speed, controller=c, dt_save=dt_save)
-            for label, c in zip(RUN_LABELS, ctrls, strict=True)}
+    with status.step("reproduce", "[1/5] designing the LQR gain of the printed Q, R"):
+        ctrls = (None, jt.paper_controller(), jt.lqr_controller(vehicle, speed))
+    runs = {}
+    for i, (label, c) in enumerate(zip(RUN_LABELS, ctrls, strict=True), 2):
+        with status.step("reproduce", f"[{i}/5] simulating the {label} run ({speed:g} m/s, "
+                         f"{float(track.length) / speed:.1f} s of travel)"):
+            runs[label] = jt.simulate(vehicle, track, speed, controller=c, dt_save=dt_save)
+            runs[label].t.block_until_ready()
+    return runs
 
 
 def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool = True,
@@ -57,20 +65,25 @@ def write_report(out: Path, vehicle=None, speed: float = 20.0, *, simulate: bool
     the work, naming ``option``); the files replace the previous run's as a set at the end.
     """
     import jaxtrack as jt
+    from jaxtrack.cli import status
     from jaxtrack.studies.reproduce import reproduce
     from jaxtrack.studies.reproduce_report import render_markdown
 
     vehicle = vehicle or jt.VehicleParams.paper()
     with jt.OutputDir(out, option=option, command="jaxtrack reproduce") as od:
         runs = simulate_runs(vehicle, speed) if simulate else None
-        rep = reproduce(vehicle, speed, runs=runs)
+        with status.step("reproduce", ("[5/5] " if simulate else "") + "eigenvalues, gains "
+                         "and the consistency checks of the printed numbers"):
+            rep = reproduce(vehicle, speed, runs=runs)
         figures = {}
         files = ["reproduction.md", "reproduction.json"]
         if runs:
             from jaxtrack.plots import active as plots_active
 
+            status.say("reproduce", "drawing the figures ...")
             cols = {k: v.columns() for k, v in runs.items()}
-            paths = plots_active.plot_active(cols, od / "figures", "reproduction_")
+            paths = plots_active.plot_active(cols, od / "figures", "reproduction_",
+                                             track=jt.Track.paper(), vehicle=vehicle)
             captions = ("Figure 9: body lateral displacement, passive and active",
                         "Figure 10: body yaw angle, passive and active",
                         "Figure 11: front inner guide force (spring; dashed: spring + actuator)",

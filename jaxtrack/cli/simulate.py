@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     import jaxtrack as jt
-    from jaxtrack.cli import active
+    from jaxtrack.cli import active, status
     from jaxtrack.cli import args as _args
 
     check_arguments(args)
@@ -127,12 +127,21 @@ def run(args: argparse.Namespace) -> int:
              else jt.Track.paper())
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
                                  rtol=args.rtol)
-    controller = active.make_controller(args, vehicle, args.speed)
+    if args.controller == "none":
+        controller = None
+    else:
+        with status.step("simulate", f"designing the controller (--controller "
+                         f"{args.controller})"):
+            controller = active.make_controller(args, vehicle, args.speed)
 
     with jt.OutputDir(args.out, option="--out", command="jaxtrack simulate") as out:
         t0 = time.perf_counter()
-        traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save, settings=settings)
-        traj.t.block_until_ready()
+        travel = float(track.length) / float(args.speed)
+        with status.step("simulate", f"running the passive rollout ({args.speed:g} m/s, "
+                         f"{travel:.1f} s of travel; the first run in a process compiles it)"):
+            traj = jt.simulate(vehicle, track, args.speed, dt_save=args.dt_save,
+                               settings=settings)
+            traj.t.block_until_ready()
         wall = {"first_run_s": time.perf_counter() - t0, "cached_run_s": None}
         if int(traj.num_steps) <= RERUN_MAX_STEPS:
             t0 = time.perf_counter()
@@ -172,9 +181,10 @@ def run(args: argparse.Namespace) -> int:
             from jaxtrack import plots
 
             t0 = time.perf_counter()
+            status.say("simulate", "drawing the figures ...")
             paths = [plots.plot_track(track, out / "figure2_track.png")]
             paths += plots.plot_figure3(columns, out / "figure3", preload=float(vehicle.F_p),
-                                        g=float(vehicle.g))
+                                        g=float(vehicle.g), track=track, vehicle=vehicle)
             wall["plots_s"] = time.perf_counter() - t0
             written += [out.relative(p) for p in paths]
         # Active guidance (--controller): the active run beside this passive one.

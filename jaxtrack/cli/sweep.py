@@ -135,12 +135,14 @@ def run(args: argparse.Namespace) -> int:
 
             varying = [n for n, v in res.axes.items() if len(v) > 1]
             for axis in varying:
-                sub = res
+                sub, at = res, {}
                 for other in varying:  # the other axes at their middle value, if more than two
                     if other != axis and len(varying) > 2:
-                        sub = sub.sel(**{other: float(res.axes[other][len(res.axes[other])
-                                                                      // 2])})
-                paths.append(plots_sweep.plot_effect(sub, axis, out / f"effect_{axis}.png"))
+                        at[other] = float(res.axes[other][len(res.axes[other]) // 2])
+                        sub = sub.sel(**{other: at[other]})
+                paths.append(plots_sweep.plot_effect(
+                    sub, axis, out / f"effect_{axis}.png",
+                    caption=_caption(res, vehicle, track, axis, at)))
         names = [out.relative(p) for p in paths]
     print(format_table(res))
     print(f"wrote {len(names)} files to {args.out}/: {', '.join(names)}")
@@ -151,6 +153,19 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return 130
     return 0
+
+
+def _caption(res, vehicle, track, axis: str, at: dict[str, float]) -> str:
+    """The figure's caption line: vehicle, track and the values held fixed."""
+    import jaxtrack as jt
+    from jaxtrack.plots.context import caption
+
+    fixed = {n: float(v[0]) for n, v in res.axes.items() if len(v) == 1 and n != axis} | at
+    units = {"speed": "m/s"} | dict(res.units)
+    text = ", ".join(f"{n} = {x:g} {units.get(n, '')}".rstrip() for n, x in fixed.items())
+    return caption(vehicle=vehicle or jt.VehicleParams.paper(),
+                   track=track or jt.Track.paper(), controller="passive",
+                   extra=f"fixed: {text}" if text else "")
 
 
 def format_table(res) -> str:
@@ -235,8 +250,11 @@ def _write_paper_study(args, vehicle, track, opts, od, report_staged: Path) -> N
     numbers = study.numbers
     if not args.no_plots:
         from jaxtrack.plots import sweep as plots_sweep
+        from jaxtrack.plots.context import caption
 
-        paths = plots_sweep.plot_paper_studies(study.results, od.stage)
+        paths = plots_sweep.plot_paper_studies(
+            study.results, od.stage, caption=caption(
+                vehicle=vehicle or jt.VehicleParams.paper(), track=track or jt.Track.paper()))
         paths.append(plots_sweep.plot_speed_cant(study.cants, od.stage))
         numbers["figures"] = [str(od.final(p)) for p in paths]  # where they are after commit
     jt.write_json(report_staged.with_suffix(".json"), numbers)

@@ -21,13 +21,20 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
 from jaxtrack.io import save_figure
+from jaxtrack.plots.context import (
+    caption,
+    sections,
+    shade_sections,
+    speed_of,
+    titled,
+    track_text,
+)
 
 Columns = dict[str, np.ndarray]
 
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")
 UNIT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
-SECTION_COLORS = {"straight": "white", "transition": "#fff2cc", "arc": "#dbe9f6"}
 DPI = 150
 
 
@@ -42,52 +49,8 @@ def _save(fig: Figure, path: str | Path) -> Path:
     return save_figure(fig, path, dpi=DPI)
 
 
-# ------------------------------------------------------------------------------ sections
-
-
-def sections(t: np.ndarray, curvature: np.ndarray) -> list[tuple[float, float, str]]:
-    """Split a run into ``(start, end, kind)`` spans from its curvature column.
-
-    ``kind`` is ``straight`` (zero curvature), ``arc`` (constant non-zero curvature) or
-    ``transition`` (curvature changing). Tolerances are relative to the run's largest curvature
-    and curvature rate, so the smoothed corners move a boundary by at most the smoothing window.
-    """
-    t = np.asarray(t, float)
-    k = np.asarray(curvature, float)
-    k_max = np.max(np.abs(k))
-    if len(t) < 2 or k_max == 0.0:
-        return [(float(t[0]), float(t[-1]), "straight")]
-    dk = np.abs(np.gradient(k, t))
-    const = dk <= 1e-3 * max(np.max(dk), 1e-300)
-    kind = np.where(~const, "transition", np.where(np.abs(k) <= 1e-3 * k_max, "straight", "arc"))
-    spans = []
-    start = 0
-    for i in range(1, len(t) + 1):
-        if i == len(t) or kind[i] != kind[start]:
-            spans.append((float(t[start]), float(t[min(i, len(t) - 1)]), str(kind[start])))
-            start = i
-    return spans
-
-
-def _shade(ax: Axes, spans: Sequence[tuple[float, float, str]], label: bool = True) -> None:
-    """Shade transition and arc spans; name each section above the plot area."""
-    trans = blended_transform_factory(ax.transData, ax.transAxes)
-    lo, hi = spans[0][0], spans[-1][1]
-    for a, b, kind in spans:
-        if kind != "straight":
-            ax.axvspan(a, b, color=SECTION_COLORS[kind], zorder=0, lw=0)
-        if label and (b - a) > 0.08 * (hi - lo):
-            ax.text(0.5 * (a + b), 0.98, kind, transform=trans, ha="center", va="top",
-                    fontsize=7, color="0.35")
-
-
-def _spans_of(cols: Columns) -> list[tuple[float, float, str]]:
-    return sections(cols["t_s"], cols["curvature_1_m"])
-
-
 def _speed(cols: Columns) -> float:
-    t, s = cols["t_s"], cols["s_m"]
-    return float((s[-1] - s[0]) / (t[-1] - t[0]))
+    return speed_of(cols)
 
 
 def quasi_static_lat_accel(cols: Columns, g: float = 9.81) -> np.ndarray:
@@ -107,8 +70,9 @@ def _legend_below(ax: Axes, ncol: int, fontsize: float = 7.5) -> None:
               handlelength=1.8, columnspacing=1.0)
 
 
-def _finish(ax: Axes, title: str, ylabel: str, xlabel: str = "time t [s]") -> None:
-    ax.set_title(title, fontsize=10)
+def _finish(ax: Axes, ylabel: str, xlabel: str = "time t [s]", title: str = "") -> None:
+    if title:
+        ax.set_title(title, fontsize=10)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.4)
@@ -155,8 +119,8 @@ def plot_track(track, path: str | Path, num: int = 2001) -> Path:
                       xytext=(-8, -2) if last else (4, 6), ha="right" if last else "left",
                       va="top" if last else "bottom", fontsize=7)
     ax_a.legend(loc="best", fontsize=8)
-    _finish(ax_a, f"(a) Guideway, plan view (track {track.name!r}; lateral scale exaggerated)",
-            "lateral position y (+ left) [m]", "position along the initial direction x [m]")
+    _finish(ax_a, "lateral position y (+ left) [m]", "position along the initial direction x [m]",
+            "(a) Guideway, plan view (lateral scale exaggerated)")
     ax_a.margins(x=0.02, y=0.15)
 
     ax_b.plot(s, k * 1e3, color="tab:blue", lw=2)
@@ -168,77 +132,90 @@ def plot_track(track, path: str | Path, num: int = 2001) -> Path:
         for i, kind in enumerate(kinds):
             ax.text(0.5 * (bounds[i] + bounds[i + 1]), 0.5, kind, transform=trans,
                     ha="center", fontsize=8, color="0.35")
-    _finish(ax_b, "(b) Curvature of the track (dotted: segment boundaries)",
-            r"curvature $\kappa$ [$10^{-3}$ 1/m]", "distance along the track s [m]")
-    _finish(ax_c, "(c) Cant of the track", r"cant angle $\theta$ [deg]",
-            "distance along the track s [m]")
+    _finish(ax_b, r"curvature $\kappa$ [$10^{-3}$ 1/m]", "distance along the track s [m]",
+            "(b) Curvature of the track (dotted: segment boundaries)")
+    _finish(ax_c, r"cant angle $\theta$ [deg]", "distance along the track s [m]",
+            "(c) Cant of the track")
+    fig.suptitle("Figure 2: the track\n" + track_text(track), fontsize=10)
     return _save(fig, path)
 
 
 # ------------------------------------------------------------------------------ Figure 3
 
 
-def _panel_a(ax: Axes, cols: Columns, preload: float | None) -> None:
-    t = cols["t_s"]
-    _shade(ax, _spans_of(cols))
+class _Run:
+    """One run to draw: its columns, its track sections and its caption line."""
+
+    def __init__(self, cols: Columns, spans, context: str):
+        self.cols, self.spans, self.context = cols, spans, context
+
+
+def _panel_a(ax: Axes, run: _Run, preload: float | None) -> str:
+    cols, t = run.cols, run.cols["t_s"]
+    shade_sections(ax, run.spans)
     for u, label, c in zip(UNITS, UNIT_LABELS, UNIT_COLORS, strict=True):
         ax.plot(t, cols[f"guide_force_{u}_N"], color=c, lw=1.5, label=label)
     if preload is None:  # the run starts at rest, where every spring carries the preload
         preload = float(np.mean([cols[f"guide_force_{u}_N"][0] for u in UNITS]))
     ax.axhline(preload, color="k", ls="--", lw=1, label=f"preload {preload:.0f} N")
     _legend_below(ax, ncol=5)
-    _finish(ax, "(a) Guiding spring forces", "guide spring force [N]")
+    _finish(ax, "guide spring force [N]")
+    return "(a) Guiding spring forces"
 
 
-def _panel_b(ax: Axes, cols: Columns) -> None:
-    _shade(ax, _spans_of(cols))
-    ax.plot(cols["t_s"], cols["yaw_rate_body_rad_s"] * 1e3, color="tab:blue", lw=1.5)
-    _finish(ax, "(b) Yaw angular velocity of the body relative to the track",
-            "yaw rate (+ to the left) [mrad/s]")
+def _panel_b(ax: Axes, run: _Run) -> str:
+    shade_sections(ax, run.spans)
+    ax.plot(run.cols["t_s"], run.cols["yaw_rate_body_rad_s"] * 1e3, color="tab:blue", lw=1.5)
+    _finish(ax, "yaw rate (+ to the left) [mrad/s]")
+    return "(b) Yaw angular velocity of the body relative to the track"
 
 
-def _panel_c(ax: Axes, cols: Columns) -> None:
-    _shade(ax, _spans_of(cols))
-    ax.plot(cols["t_s"], cols["y_body_m"] * 1e3, color="tab:blue", lw=1.5)
-    _finish(ax, "(c) Lateral displacement of the body relative to the track",
-            "y_b (+ left) [mm]")
+def _panel_c(ax: Axes, run: _Run) -> str:
+    shade_sections(ax, run.spans)
+    ax.plot(run.cols["t_s"], run.cols["y_body_m"] * 1e3, color="tab:blue", lw=1.5)
+    _finish(ax, "y_b (+ left) [mm]")
+    return "(c) Lateral displacement of the body relative to the track"
 
 
-def _panel_d(ax: Axes, cols: Columns) -> None:
-    _shade(ax, _spans_of(cols))
+def _panel_d(ax: Axes, run: _Run) -> str:
+    shade_sections(ax, run.spans)
     for end, c in (("front", "tab:blue"), ("rear", "tab:green")):
-        ax.plot(cols["t_s"], cols[f"running_tire_force_{end}_N"], color=c, lw=1.5,
+        ax.plot(run.cols["t_s"], run.cols[f"running_tire_force_{end}_N"], color=c, lw=1.5,
                 label=f"{end} (one tire)")
     _legend_below(ax, ncol=2)
-    _finish(ax, "(d) Lateral force of the running tires", "lateral tire force (+ left) [N]")
+    _finish(ax, "lateral tire force (+ left) [N]")
+    return "(d) Lateral force of the running tires"
 
 
-def _panel_e(ax: Axes, cols: Columns, g: float) -> None:
-    t = cols["t_s"]
-    _shade(ax, _spans_of(cols))
+def _panel_e(ax: Axes, run: _Run, g: float) -> str:
+    cols, t = run.cols, run.cols["t_s"]
+    shade_sections(ax, run.spans)
     ax.plot(t, cols["lat_accel_body_m_s2"], color="tab:blue", lw=1.5, label="simulated")
     qs = quasi_static_lat_accel(cols, g)
     ax.plot(t, qs, color="0.3", lw=1.2, ls=":",
             label=r"analytic quasi-static $v^2\kappa\cos\theta - g\sin\theta$")
-    arcs = [sp for sp in _spans_of(cols) if sp[2] == "arc"]
-    if arcs:
+    arcs = [sp for sp in run.spans if sp[2] == "arc"]
+    if arcs:  # the median skips the smoothed entry of the arc
         a, b, _ = arcs[-1]
-        steady = float(np.mean(qs[(t >= a) & (t <= b)]))
+        steady = float(np.median(qs[(t >= a) & (t <= b)]))
         ax.axhline(steady, color="k", ls="--", lw=1,
                    label=f"steady analytic on the arc: {steady:.4f} m/s$^2$")
     _legend_below(ax, ncol=3, fontsize=7)
-    _finish(ax, "(e) Lateral acceleration of the body in the track plane",
-            "lateral acceleration (+ left) [m/s$^2$]")
+    _finish(ax, "lateral acceleration (+ left) [m/s$^2$]")
+    return "(e) Lateral acceleration of the body in the track plane"
 
 
 def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | None = None,
-                 g: float = 9.81) -> list[Path]:
+                 g: float = 9.81, track=None, vehicle=None, controller: str = "passive"
+                 ) -> list[Path]:
     """Figure 3 of the paper, (a)-(e): five PNGs and one multi-panel PNG.
 
     Writes ``<prefix>a_guide_spring_forces.png``, ``<prefix>b_yaw_rate.png``,
     ``<prefix>c_lateral_displacement.png``, ``<prefix>d_running_tire_forces.png``,
-    ``<prefix>e_lateral_acceleration.png`` and ``<prefix>.png`` (all five panels). The shaded
-    spans are the track sections at the body C.G. (from the curvature column).
+    ``<prefix>e_lateral_acceleration.png`` and ``<prefix>.png`` (all five panels). Each
+    carries a caption line with the speed, the controller, the vehicle and the track
+    (:func:`jaxtrack.plots.context.caption`); the shaded spans are the track sections at the
+    body C.G. (:func:`jaxtrack.plots.context.sections`).
 
     Args:
         columns: the run's columns (:meth:`jaxtrack.Trajectory.columns` or a read CSV).
@@ -246,31 +223,37 @@ def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | 
         preload: guide-spring preload F_p [N] drawn dashed in (a); default: the forces at t = 0
             (the run starts at rest).
         g: gravitational acceleration [m/s^2] for the analytic value in (e).
+        track: the :class:`~jaxtrack.Track` of the run (exact section boundaries, and the
+            track named in the caption); default: read from the curvature column.
+        vehicle: the :class:`~jaxtrack.VehicleParams` (named in the caption).
+        controller: the caption's name of the controller (``passive`` for Figure 3).
 
     Returns:
         The paths written.
     """
     prefix = Path(path_prefix)
-    panels: list[tuple[str, Callable[[Axes], None]]] = [
-        ("a_guide_spring_forces", lambda ax: _panel_a(ax, columns, preload)),
-        ("b_yaw_rate", lambda ax: _panel_b(ax, columns)),
-        ("c_lateral_displacement", lambda ax: _panel_c(ax, columns)),
-        ("d_running_tire_forces", lambda ax: _panel_d(ax, columns)),
-        ("e_lateral_acceleration", lambda ax: _panel_e(ax, columns, g)),
+    run = _Run(columns, sections(columns, track),
+               caption(columns, track=track, vehicle=vehicle, controller=controller))
+    panels: list[tuple[str, Callable[[Axes], str]]] = [
+        ("a_guide_spring_forces", lambda ax: _panel_a(ax, run, preload)),
+        ("b_yaw_rate", lambda ax: _panel_b(ax, run)),
+        ("c_lateral_displacement", lambda ax: _panel_c(ax, run)),
+        ("d_running_tire_forces", lambda ax: _panel_d(ax, run)),
+        ("e_lateral_acceleration", lambda ax: _panel_e(ax, run, g)),
     ]
     paths = []
     for slug, draw in panels:
-        fig = _new_figure(7.5, 4.0)
-        draw(fig.subplots())
+        fig = _new_figure(7.5, 4.4)
+        ax = fig.subplots()
+        titled(ax, draw(ax), run.context)
         paths.append(_save(fig, prefix.with_name(f"{prefix.name}{slug}.png")))
     fig = _new_figure(13.0, 11.0)
     axes = fig.subplots(3, 2).ravel()
     for ax, (_, draw) in zip(axes, panels, strict=False):
-        draw(ax)
+        ax.set_title(draw(ax), fontsize=10)
     axes[-1].set_axis_off()
-    v = _speed(columns)
-    fig.suptitle(f"Transient responses, passive vehicle at {v:.4g} m/s "
-                 "(shaded: transition and arc at the body C.G.)")
+    fig.suptitle("Transient responses (shaded: transition and arc at the body C.G.)\n"
+                 + run.context, fontsize=10)
     paths.append(_save(fig, prefix.with_name(f"{prefix.name}.png")))
     return paths
 
@@ -279,18 +262,21 @@ def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | 
 
 
 def plot_comparison(columns_a: Columns, columns_b: Columns, labels: Sequence[str],
-                    path: str | Path, title: str = "") -> Path:
+                    path: str | Path, title: str = "", *, track=None, vehicle=None) -> Path:
     """Two runs overlaid (e.g. passive vs active): run A solid, run B dashed.
 
     Panels: front and rear guide spring forces, body yaw rate, body lateral displacement,
     running tire forces, body lateral acceleration, and actuator forces when either run has
-    them.
+    them. The title carries the caption line (speed, vehicle, track; the labels name the
+    controllers).
 
     Args:
         columns_a, columns_b: the two runs' columns.
         labels: names of the two runs, e.g. ``("passive", "active")``.
         path: PNG file to write.
         title: figure title.
+        track, vehicle: the run's :class:`~jaxtrack.Track` and
+            :class:`~jaxtrack.VehicleParams` (section boundaries and caption).
 
     Returns:
         The path written.
@@ -313,24 +299,30 @@ def plot_comparison(columns_a: Columns, columns_b: Columns, labels: Sequence[str
     if has_act:
         fig.delaxes(axes[7])
     axes = axes[:7] if has_act else axes
+    spans = sections(columns_a, track)
     for ax in axes:
-        _shade(ax, _spans_of(columns_a))
+        shade_sections(ax, spans)
     f = [f"guide_force_{u}_N" for u in UNITS]
-    series(axes[0], f[:2], UNIT_LABELS[:2], UNIT_COLORS[:2])
-    _finish(axes[0], "Front guide spring forces", "force [N]")
-    series(axes[1], f[2:], UNIT_LABELS[2:], UNIT_COLORS[2:])
-    _finish(axes[1], "Rear guide spring forces", "force [N]")
-    series(axes[2], ["yaw_rate_body_rad_s"], [""], ["tab:blue"], 1e3)
-    _finish(axes[2], "Body yaw angular velocity", "yaw rate [mrad/s]")
-    series(axes[3], ["y_body_m"], [""], ["tab:blue"], 1e3)
-    _finish(axes[3], "Body lateral displacement relative to the track", "y_b [mm]")
-    series(axes[4], ["running_tire_force_front_N", "running_tire_force_rear_N"],
-           ["front", "rear"], ["tab:blue", "tab:green"])
-    _finish(axes[4], "Running tire lateral force (one tire)", "force [N]")
-    series(axes[5], ["lat_accel_body_m_s2"], [""], ["tab:blue"])
-    _finish(axes[5], "Body lateral acceleration in the track plane", "acceleration [m/s$^2$]")
+    panels = [
+        (f[:2], UNIT_LABELS[:2], UNIT_COLORS[:2], 1.0, "Front guide spring forces", "force [N]"),
+        (f[2:], UNIT_LABELS[2:], UNIT_COLORS[2:], 1.0, "Rear guide spring forces", "force [N]"),
+        (["yaw_rate_body_rad_s"], [""], ["tab:blue"], 1e3, "Body yaw angular velocity",
+         "yaw rate [mrad/s]"),
+        (["y_body_m"], [""], ["tab:blue"], 1e3, "Body lateral displacement relative to the "
+         "track", "y_b [mm]"),
+        (["running_tire_force_front_N", "running_tire_force_rear_N"], ["front", "rear"],
+         ["tab:blue", "tab:green"], 1.0, "Running tire lateral force (one tire)", "force [N]"),
+        (["lat_accel_body_m_s2"], [""], ["tab:blue"], 1.0, "Body lateral acceleration in the "
+         "track plane", "acceleration [m/s$^2$]"),
+    ]
     if has_act:
-        series(axes[6], [f"actuator_force_{u}_N" for u in UNITS], UNIT_LABELS, UNIT_COLORS)
-        _finish(axes[6], "Actuator forces (signed as the spring forces)", "force [N]")
-    fig.suptitle(title or f"{labels[0]} (solid) vs {labels[1]} (dashed)")
+        panels.append(([f"actuator_force_{u}_N" for u in UNITS], UNIT_LABELS, UNIT_COLORS, 1.0,
+                       "Actuator forces (signed as the spring forces)", "force [N]"))
+    for ax, (names, ul, colors, scale, panel_title, ylabel) in zip(axes, panels, strict=True):
+        series(ax, names, ul, colors, scale)
+        ax.set_title(panel_title, fontsize=10)
+        _finish(ax, ylabel)
+    context = caption(columns_a, track=track, vehicle=vehicle, controller=None)
+    fig.suptitle((title or f"{labels[0]} (solid) vs {labels[1]} (dashed)") + "\n" + context
+                 + " (shaded: transition and arc at the body C.G.)", fontsize=10)
     return _save(fig, path)

@@ -12,8 +12,10 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 
 from jaxtrack.io import save_figure
+from jaxtrack.plots.context import wrap
 
 UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")
@@ -26,6 +28,15 @@ AXIS_LABELS = {
     "l_x": ("half spacing of the guide arms l_x [m]", 1.0),
     "F_p": ("guide-spring preload F_p [kN]", 1e-3),
 }
+
+
+STYLES = ("-", "--", ":", "-.")
+
+
+def _value(value: float, name: str) -> str:
+    """A family member's value in the figure's unit (kN/m for K_g, kN for F_p)."""
+    scale = AXIS_LABELS.get(name, ("", 1.0))[1]
+    return f"{value * scale:g}"
 
 
 def _axis_label(name: str, unit: str) -> tuple[str, float]:
@@ -52,50 +63,73 @@ def _squeeze(result, axis: str):
     return result.axes[axis], family, fam_vals, select
 
 
-def plot_effect(result, axis: str, path: str | Path, *, title: str | None = None) -> Path:
+def _split_at_sign_changes(x: np.ndarray, y: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Runs of ``(x, y)`` of one sign: a signed peak (the value of largest magnitude) jumps
+    from one extreme to the other where the sign changes, so no line may join the two."""
+    sign = np.sign(y)
+    cut = np.flatnonzero((sign[1:] * sign[:-1]) < 0) + 1
+    return list(zip(np.split(x, cut), np.split(y, cut), strict=True))
+
+
+def plot_effect(result, axis: str, path: str | Path, *, title: str | None = None,
+                caption: str = "") -> Path:
     """Peak lateral acceleration, peak yaw rate and peak guide forces against ``axis``.
 
     Three panels as in the paper's Figures 4-6: (a) the body's lateral acceleration, signed
-    peak (largest magnitude) and steady-curve value; (b) the largest yaw rate magnitude;
-    (c) the largest guide-spring force of each unit (preload included). Failed runs are gaps.
+    peak (largest magnitude; its line is broken where the sign changes, since the peak jumps
+    between the two extremes there) and steady-curve value; (b) the largest yaw rate
+    magnitude; (c) the largest guide-spring force of each unit (preload included). Failed
+    runs are gaps. ``caption``: the line under the title that names the track, the vehicle
+    and the fixed values (:func:`jaxtrack.plots.context.caption`).
     """
     x, family, fam_vals, select = _squeeze(result, axis)
     xlabel, xs = _axis_label(axis, result.units[axis])
-    fig = Figure(figsize=(11.0, 3.6), dpi=DPI, layout="constrained")
+    shown = list(fam_vals)
+    if len(shown) > len(STYLES):  # one line style per member: the ends and evenly between
+        pick = np.unique(np.round(np.linspace(0, len(shown) - 1, len(STYLES))).astype(int))
+        shown = [shown[i] for i in pick]
+    fig = Figure(figsize=(11.0, 4.0), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     axs = fig.subplots(1, 3)
-    styles = ["-", "--", ":", "-."]
-    for k, fv in enumerate(fam_vals):
-        ls = styles[k % len(styles)]
-        tag = "" if family is None else f", {family} = {fv:g} {result.units[family]}"
+    for k, fv in enumerate(shown):
+        ls = STYLES[k]
+        first = k == 0
         peak = select("peak_lat_accel_body_m_s2", fv)
         steady = select("steady_lat_accel_body_m_s2", fv)
-        axs[0].plot(x * xs, peak, "o" + ls, color="tab:blue", ms=4, label="peak" + tag)
+        for j, (xp, yp) in enumerate(_split_at_sign_changes(x * xs, peak)):
+            axs[0].plot(xp, yp, "o" + ls, color="tab:blue", ms=4,
+                        label="signed peak (largest magnitude)" if first and j == 0 else None)
         axs[0].plot(x * xs, steady, "s" + ls, color="tab:gray", ms=3, mfc="none",
-                    label="steady curve" + tag)
+                    label="steady curve" if first else None)
         yaw = np.abs(select("peak_yaw_rate_body_rad_s", fv)) * 1e3
-        axs[1].plot(x * xs, yaw, "o" + ls, color="tab:purple", ms=4,
-                    label="|peak|" + tag if family else None)
+        axs[1].plot(x * xs, yaw, "o" + ls, color="tab:purple", ms=4)
         for u, lab, c in zip(UNITS, UNIT_LABELS, UNIT_COLORS, strict=True):
             f = select(f"peak_guide_force_{u}_N", fv) * 1e-3
-            axs[2].plot(x * xs, f, "o" + ls, color=c, ms=3, label=lab if k == 0 else None)
+            axs[2].plot(x * xs, f, "o" + ls, color=c, ms=3, label=lab if first else None)
     axs[0].axhline(0.0, color="k", lw=0.6)
     axs[0].set_ylabel("body lateral acceleration [m/s$^2$]")
-    axs[0].set_title("(a) lateral acceleration")
+    axs[0].set_title("(a) lateral acceleration", fontsize=10)
     axs[1].set_ylabel("largest |yaw rate| [mrad/s]")
-    axs[1].set_title("(b) yaw angular velocity")
+    axs[1].set_title("(b) yaw angular velocity", fontsize=10)
     axs[2].set_ylabel("peak guide-spring force [kN]")
-    axs[2].set_title("(c) guide-spring forces")
+    axs[2].set_title("(c) guide-spring forces (preload included)", fontsize=10)
     for ax in axs:
         ax.set_xlabel(xlabel)
         ax.grid(True, lw=0.4, alpha=0.6)
-    axs[0].legend(fontsize=7)
-    axs[2].legend(fontsize=7, ncol=2)
-    if family:
-        axs[1].legend(fontsize=7)
+    for ax, ncol in ((axs[0], 1), (axs[2], 2)):  # below the panel, off the data
+        ax.legend(fontsize=7, ncol=ncol, loc="upper center", bbox_to_anchor=(0.5, -0.2),
+                  frameon=False)
+    if family:  # the line style of each member of the family, once for the figure
+        handles = [Line2D([], [], color="k", ls=STYLES[k], lw=1.2) for k in range(len(shown))]
+        labels = [_value(fv, family) for fv in shown]
+        more = "" if len(shown) == len(fam_vals) else f" ({len(shown)} of {len(fam_vals)} values)"
+        fig.legend(handles, labels, loc="outside lower center", ncol=len(shown), fontsize=7.5,
+                   frameon=False, title_fontsize=7.5,
+                   title=f"line style: {_axis_label(family, result.units[family])[0]}{more}")
     failed = int(np.sum(result.failed))
     note = f" ({failed} failed runs not drawn)" if failed else ""
-    fig.suptitle((title or f"Effect of {axis}") + note, fontsize=10)
+    fig.suptitle("\n".join([(title or f"Effect of {axis}") + note, *wrap(caption, 160)]),
+                 fontsize=10)
     return save_figure(fig, path, dpi=DPI)  # atomic: temporary file renamed into place
 
 
@@ -110,14 +144,16 @@ PAPER_FIGURES = {
 }
 
 
-def plot_paper_studies(results: dict, directory: str | Path) -> list[Path]:
+def plot_paper_studies(results: dict, directory: str | Path, caption: str = "") -> list[Path]:
     """Figures 4-6 and the preload study from ``{study: SweepResult}`` (keys of
-    :data:`PAPER_FIGURES`; missing studies are skipped)."""
+    :data:`PAPER_FIGURES`; missing studies are skipped); ``caption`` names the vehicle and
+    the track under each title."""
     d = Path(directory)
     paths = []
     for key, (axis, name, title) in PAPER_FIGURES.items():
         if key in results:
-            paths.append(plot_effect(results[key], axis, d / name, title=title))
+            paths.append(plot_effect(results[key], axis, d / name, title=title,
+                                     caption=caption))
     return paths
 
 
