@@ -4,12 +4,14 @@
     python notebooks/run_all.py --full       # the full problem sizes
     python notebooks/run_all.py 01 05        # only the notebooks whose names start so
     python notebooks/run_all.py --executed /tmp/out   # also keep the executed notebooks
+    python notebooks/run_all.py --timings    # also record the times in notebooks/timings.json
 
 Each ``NN_name.py`` (py:percent) is read with jupytext and executed top to bottom on a fresh
 ``python3`` kernel of this interpreter, with ``notebooks/`` as the working directory (figures
-go to ``notebooks/figures/``, which git ignores). The wall time of each notebook is printed and
-merged into ``notebooks/timings.json`` under the mode's key. ``tests/test_notebooks.py`` uses
-the same functions.
+go to ``notebooks/figures/``, which git ignores). The wall time of each notebook is printed;
+only with ``--timings [FILE]`` is it merged into ``FILE`` (default: the tracked
+``notebooks/timings.json``) under the mode's key. ``tests/test_notebooks.py`` uses the same
+functions.
 """
 
 from __future__ import annotations
@@ -101,7 +103,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("only", nargs="*", help="name prefixes of the notebooks to run")
     ap.add_argument("--full", action="store_true", help="full problem sizes (default: quick)")
-    ap.add_argument("--timings", type=Path, default=HERE / "timings.json")
+    ap.add_argument("--timings", type=Path, nargs="?", const=HERE / "timings.json",
+                    default=None, metavar="FILE",
+                    help="merge the wall times into FILE (default FILE: notebooks/timings.json"
+                         "); without --timings nothing is written")
     ap.add_argument("--executed", type=Path, default=None,
                     help="also write the executed notebooks (with outputs) to this directory")
     args = ap.parse_args(argv)
@@ -109,7 +114,8 @@ def main(argv: list[str] | None = None) -> int:
     paths = [p for p in NOTEBOOKS if not args.only or any(p.name.startswith(o)
                                                             for o in args.only)]
     ensure_kernel()
-    timings = json.loads(args.timings.read_text()) if args.timings.exists() else {}
+    timings = (json.loads(args.timings.read_text())
+               if args.timings is not None and args.timings.exists() else {})
     record = timings.setdefault(mode, {})
     failed = []
     for p in paths:
@@ -128,11 +134,14 @@ def main(argv: list[str] | None = None) -> int:
             args.executed.mkdir(parents=True, exist_ok=True)
             nbformat.write(nb, args.executed / f"{p.stem}.ipynb")
         print(f"[{mode}] {p.name}: {elapsed:.1f} s", flush=True)
-    timings["cores"] = os.cpu_count()
-    args.timings.write_text(json.dumps(timings, indent=2, sort_keys=True) + "\n")
     total = sum(record[p.stem] or 0.0 for p in paths)
-    print(f"[{mode}] total {total:.1f} s for {len(paths)} notebooks on {os.cpu_count()} cores; "
-          f"written {args.timings}")
+    print(f"[{mode}] total {total:.1f} s for {len(paths)} notebooks on {os.cpu_count()} cores")
+    if args.timings is not None:
+        from jaxtrack.io import write_text  # atomic: temporary file renamed into place
+
+        timings["cores"] = os.cpu_count()
+        write_text(args.timings, json.dumps(timings, indent=2, sort_keys=True) + "\n")
+        print(f"[{mode}] wrote {args.timings}")
     if failed:
         print(f"[{mode}] failed: {', '.join(failed)}")
     return 1 if failed else 0

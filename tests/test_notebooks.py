@@ -65,3 +65,26 @@ def test_notebook_runs_in_quick_mode(path, kernel, record_property):
     errors = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])
               if o.get("output_type") == "error"]
     assert not errors
+
+
+def test_run_all_writes_timings_only_when_asked(tmp_path, monkeypatch, capsys):
+    """``run_all.py`` leaves the tracked timings.json alone unless ``--timings`` is given
+    (the notebooks' execution is replaced by a fixed time; nothing is run)."""
+    import json
+
+    monkeypatch.setattr(run_all, "ensure_kernel", lambda: None)
+    monkeypatch.setattr(run_all, "execute", lambda path, quick=True: (1.5, None))
+    monkeypatch.setattr(run_all, "HERE", tmp_path)  # where the default timings.json would go
+    first = NOTEBOOKS[0].name[:2]
+    before = (ROOT / "notebooks" / "timings.json").read_bytes()
+    assert run_all.main([first]) == 0
+    assert not list(tmp_path.iterdir())
+    assert (ROOT / "notebooks" / "timings.json").read_bytes() == before
+    assert run_all.main([first, "--timings"]) == 0  # the default file (here in tmp_path)
+    assert [p.name for p in tmp_path.iterdir()] == ["timings.json"]
+    out = tmp_path / "t.json"
+    assert run_all.main([first, "--timings", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert written["quick"] == {NOTEBOOKS[0].stem: 1.5}
+    assert written["cores"] >= 1
+    capsys.readouterr()

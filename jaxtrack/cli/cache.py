@@ -19,8 +19,9 @@ from pathlib import Path
 
 ENV_DIR = "JAXTRACK_CACHE_DIR"
 ENV_OFF = "JAXTRACK_NO_CACHE"
-# Keep every rollout (seconds to compile), not the many millisecond compilations of eager ops.
-MIN_COMPILE_TIME_S = 0.1
+# Keep every compilation: besides the rollout (seconds), the dozen small ones of a command add
+# up to about a second that the cache saves too (0.9 s under load, with jax.monitoring).
+MIN_COMPILE_TIME_S = 0.0
 
 
 def cache_dir(environ: Mapping[str, str], no_cache: bool = False) -> Path | None:
