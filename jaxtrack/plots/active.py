@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 
 from jaxtrack.io import save_figure
 from jaxtrack.plots.context import (
+    LABEL_PAD,
     caption,
     legend_outside,
     sections,
@@ -120,7 +121,7 @@ def plot_actuators(runs: Mapping[str, Columns], path: str | Path, *, track=None,
             ax.plot(c["t_s"], c[f"actuator_force_{unit}_N"], color=color, lw=1.2,
                     label=unit.replace("_", " "))
         ax.set_ylabel("actuator force [N]")
-        ax.set_title(label, fontsize=9)
+        ax.set_title(label, fontsize=9, pad=LABEL_PAD if ax is axes[0] else 4)
         ax.grid(alpha=0.3)
         ax.margins(x=0)
     axes[-1].set_xlabel("time t [s]")

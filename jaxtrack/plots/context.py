@@ -51,7 +51,7 @@ def _from_curvature(t: np.ndarray, s: np.ndarray, k: np.ndarray) -> list[Span]:
         return [(float(t[0]), float(t[-1]), "straight")]
     slope = np.gradient(k, s)
     bend = np.abs(np.gradient(slope, s))
-    kinked = bend > 1e-3 * np.max(bend)
+    kinked = bend > 2e-2 * np.max(bend)  # above the ~0.2 % curvature bend of a cubic parabola
     edges = np.flatnonzero(np.diff(kinked.astype(int)))  # starts and ends of kinked regions
     starts = ([0] if kinked[0] else []) + [int(i) + 1 for i in edges if kinked[i + 1]]
     ends = [int(i) for i in edges if kinked[i]] + ([len(t) - 1] if kinked[-1] else [])
@@ -82,17 +82,22 @@ def sections(columns: Columns, track=None) -> list[Span]:
     return _from_curvature(t, s, np.asarray(columns["curvature_1_m"], float))
 
 
+LABEL_PAD = 13  # points above the axes taken by the section names: titles sit above them
+
+
 def shade_sections(ax: Axes, spans: Sequence[Span], label: bool = True) -> None:
-    """Shade the transition and arc spans behind the data; name each wide section at the top
-    of the plot area."""
+    """Shade the transition and arc spans behind the data; name each wide section just above
+    the plot area, off the data (a title over these axes needs ``pad=LABEL_PAD``, as
+    :func:`titled` gives it)."""
     trans = blended_transform_factory(ax.transData, ax.transAxes)
     lo, hi = spans[0][0], spans[-1][1]
     for a, b, kind in spans:
         if kind != "straight":
             ax.axvspan(a, b, color=SECTION_COLORS[kind], zorder=0, lw=0)
         if label and (b - a) > 0.08 * (hi - lo):
-            ax.text(0.5 * (a + b), 0.98, kind, transform=trans, ha="center", va="top",
-                    fontsize=7, color="0.35")
+            ax.annotate(kind, (0.5 * (a + b), 1.0), xycoords=trans, xytext=(0, 2),
+                        textcoords="offset points", ha="center", va="bottom", fontsize=7,
+                        color="0.35", annotation_clip=False)
 
 
 # --------------------------------------------------------------------------- the caption
@@ -182,12 +187,14 @@ def wrap(context: str, width: int) -> list[str]:
 
 
 def titled(ax: Axes, title: str, context: str, width: int = 110) -> None:
-    """The axes title and, below it in smaller grey type, the caption (:func:`wrap`)."""
+    """The axes title and, below it in smaller grey type, the caption (:func:`wrap`), both
+    above the section names of :func:`shade_sections`."""
     lines = wrap(context, width)
-    ax.set_title(title, fontsize=10, pad=6 + 9.5 * len(lines))
+    ax.set_title(title, fontsize=10, pad=LABEL_PAD + 4 + 9.5 * len(lines))
     if lines:
-        ax.text(0.5, 1.0, "\n".join(lines), transform=ax.transAxes, ha="center",
-                va="bottom", fontsize=7.5, color="0.3")
+        ax.annotate("\n".join(lines), (0.5, 1.0), xycoords="axes fraction",
+                    xytext=(0, LABEL_PAD + 2), textcoords="offset points", ha="center",
+                    va="bottom", fontsize=7.5, color="0.3", annotation_clip=False)
 
 
 def legend_outside(fig: Figure, ax: Axes, ncol: int, fontsize: float = 7.5, **kw: Any) -> None:

@@ -22,6 +22,7 @@ from matplotlib.transforms import blended_transform_factory
 
 from jaxtrack.io import save_figure
 from jaxtrack.plots.context import (
+    LABEL_PAD,
     caption,
     sections,
     shade_sections,
@@ -250,7 +251,7 @@ def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | 
     fig = _new_figure(13.0, 11.0)
     axes = fig.subplots(3, 2).ravel()
     for ax, (_, draw) in zip(axes, panels, strict=False):
-        ax.set_title(draw(ax), fontsize=10)
+        ax.set_title(draw(ax), fontsize=10, pad=LABEL_PAD)
     axes[-1].set_axis_off()
     fig.suptitle("Transient responses (shaded: transition and arc at the body C.G.)\n"
                  + run.context, fontsize=10)
@@ -320,7 +321,7 @@ def plot_comparison(columns_a: Columns, columns_b: Columns, labels: Sequence[str
                        "Actuator forces (signed as the spring forces)", "force [N]"))
     for ax, (names, ul, colors, scale, panel_title, ylabel) in zip(axes, panels, strict=True):
         series(ax, names, ul, colors, scale)
-        ax.set_title(panel_title, fontsize=10)
+        ax.set_title(panel_title, fontsize=10, pad=LABEL_PAD)
         _finish(ax, ylabel)
     context = caption(columns_a, track=track, vehicle=vehicle, controller=None)
     fig.suptitle((title or f"{labels[0]} (solid) vs {labels[1]} (dashed)") + "\n" + context
