@@ -10,6 +10,13 @@ Where: ``$JAXTRACK_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/jaxtrack``, else
 ``~/.cache/jaxtrack``. Off: ``--no-cache`` on any command, or ``JAXTRACK_NO_CACHE=1``. The
 cache is safe to delete at any time. What it does not keep is the tracing of the Python
 functions (diffrax and equinox), which every process still pays.
+
+Measured on the 2-core development machine under load (about 12): a second
+``jaxtrack simulate --no-plots`` process takes 16 s with the cache against 47 s without; of
+its 7 s in ``simulate``, tracing the rollout takes 3.3 s and lowering it 1.2 s. Ahead-of-time
+export (``jax.export``) could skip those two, about a quarter of the process, but the
+rollout's inputs and outputs are equinox modules that ``jax.export`` cannot serialise without
+registering each of them, and rebuilding the output structure would need a trace; not done.
 """
 
 from __future__ import annotations
