@@ -19,7 +19,9 @@ from jaxtrack.io import summarize as summarize
 from jaxtrack.io import write_csv as write_csv
 from jaxtrack.io import write_json as write_json
 from jaxtrack.io import write_text as write_text
+from jaxtrack.model import paper as paper
 from jaxtrack.model.control import Controller as Controller
+from jaxtrack.model.dynamics import BODY_STATE_NAMES as BODY_STATE_NAMES
 from jaxtrack.model.dynamics import N_STATES as N_STATES
 from jaxtrack.model.dynamics import STATE_NAMES as STATE_NAMES
 from jaxtrack.model.dynamics import UNIT_NAMES as UNIT_NAMES
@@ -28,6 +30,9 @@ from jaxtrack.model.dynamics import Model as Model
 from jaxtrack.model.dynamics import TrackSample as TrackSample
 from jaxtrack.model.dynamics import loads as loads
 from jaxtrack.model.dynamics import outputs as outputs
+from jaxtrack.model.dynamics import (
+    quasi_static_lateral_acceleration as quasi_static_lateral_acceleration,
+)
 from jaxtrack.model.dynamics import track_sample as track_sample
 from jaxtrack.model.dynamics import vector_field as vector_field
 from jaxtrack.model.params import FIELDS as FIELDS
@@ -37,6 +42,7 @@ from jaxtrack.model.track import Arc as Arc
 from jaxtrack.model.track import Straight as Straight
 from jaxtrack.model.track import Track as Track
 from jaxtrack.model.track import TrackInputs as TrackInputs
+from jaxtrack.model.track import TrackLike as TrackLike
 from jaxtrack.model.track import Transition as Transition
 from jaxtrack.numerics.linear import ConstantTrack as ConstantTrack
 from jaxtrack.numerics.linear import Modes as Modes
@@ -54,7 +60,6 @@ from jaxtrack.numerics.rollout import Rollout as Rollout
 from jaxtrack.numerics.rollout import rollout as rollout
 from jaxtrack.numerics.rollout import rollout_to_tolerance as rollout_to_tolerance
 from jaxtrack.studies.grid import SweepResult as SweepResult
-from jaxtrack.studies.guidance import PAPER_K_PRINTED as PAPER_K_PRINTED
 from jaxtrack.studies.guidance import InverseLQR as InverseLQR
 from jaxtrack.studies.guidance import inverse_lqr as inverse_lqr
 from jaxtrack.studies.guidance import lqr_controller as lqr_controller

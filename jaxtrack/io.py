@@ -55,7 +55,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from jaxtrack.model.dynamics import TIRE_NAMES
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES, TIRE_NAMES
 
 
 def unit_labels(direction: int) -> list[str]:
@@ -106,8 +106,7 @@ def trajectory_columns(traj) -> dict[str, np.ndarray]:
 
 def _ordered(names):
     """Units in the order front inner, front outer, rear inner, rear outer."""
-    order = ["front_inner", "front_outer", "rear_inner", "rear_outer"]
-    return sorted(enumerate(names), key=lambda p: order.index(p[1]))
+    return sorted(enumerate(names), key=lambda p: CURVE_UNIT_NAMES.index(p[1]))
 
 
 def summarize(traj, steady_fraction: float = 0.1) -> dict[str, Any]:

@@ -117,12 +117,12 @@ def test_unknown_vehicle_key(tmp_path, capsys):
     err = _fails(["simulate", "--vehicle", str(f), "--out", str(tmp_path / "o")], capsys)
     assert "unknown key 'mass_kg'" in err
     assert str(f) in err
-    assert "m_b_kg" in err  # the known keys, with their units, are listed
+    assert "known keys: m_b, J_bz" in err  # the known keys (the API's field names) are listed
 
 
 def test_negative_mass(tmp_path, capsys):
     f = tmp_path / "neg.toml"
-    f.write_text('base = "paper"\nm_b_kg = -6600.0\n')
+    f.write_text('base = "paper"\nm_b = -6600.0\n')
     err = _fails(["simulate", "--vehicle", str(f), "--out", str(tmp_path / "o")], capsys)
     assert "m_b" in err and "-6600" in err and "kg" in err and "positive" in err
     assert str(f) in err

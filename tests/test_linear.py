@@ -14,7 +14,7 @@ import scipy.linalg as sl
 
 import jaxtrack as jt
 from jaxtrack.model.dynamics import Model
-from jaxtrack.model.params import PAPER_ACTIVE_EIGENVALUES
+from jaxtrack.model.paper import ACTIVE_EIGENVALUES as PAPER_ACTIVE_EIGENVALUES
 from jaxtrack.numerics.linear import plant_derivative_at
 from jaxtrack.studies.guidance import PAPER_Q_DIAG, PAPER_R
 

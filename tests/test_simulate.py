@@ -104,9 +104,15 @@ def test_failure_mid_run_reports_time_and_station():
     assert "s = " in msg
 
 
-@pytest.mark.parametrize("speed", [0.0, -3.0, math.nan, math.inf, "fast"])
+@pytest.mark.parametrize("speed", [0.0, -3.0, math.nan, math.inf])
 def test_bad_speed(speed):
     with pytest.raises(ValueError, match=r"speed.*m/s"):
+        jt.simulate(VEH, TRACK, speed)
+
+
+@pytest.mark.parametrize("speed", ["fast", "20", True, 20j, None])
+def test_speed_of_the_wrong_type(speed):
+    with pytest.raises(TypeError, match=r"simulate: speed must be a real number in m/s, got"):
         jt.simulate(VEH, TRACK, speed)
 
 

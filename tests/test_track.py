@@ -13,6 +13,7 @@ from jax import Array
 from scipy.integrate import quad
 from scipy.optimize import brentq
 
+import jaxtrack as jt
 from jaxtrack.model.track import (
     PAPER_CANT_BASE,
     Arc,
@@ -498,3 +499,33 @@ def test_every_accepted_transition_is_valid(kind, L):
     h = np.asarray(track.heading(jnp.asarray(s)))
     dh = np.gradient(h, s)
     assert np.max(np.abs(dh - k)[1:-1]) * R < 1e-6
+
+
+def _numpy_track_class():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "_numpy_model", Path(__file__).resolve().parents[1] / "benchmarks" / "_numpy_model.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.NumpyTrack
+
+
+def test_every_track_like_class_satisfies_the_track_protocol():
+    """Issue 10 item 3: Track, ConstantTrack and the NumPy port's track are jt.TrackLike, and
+    their inputs(s) are the five TrackInputs (the members the model reads), equal where the
+    classes describe the same track."""
+    track = jt.Track.paper()
+    numpy_track = _numpy_track_class()(track)
+    const = jt.ConstantTrack(1 / 720.0, 0.05)
+    for obj in (track, const, numpy_track):
+        assert isinstance(obj, jt.TrackLike), type(obj).__name__
+        ti = jt.TrackInputs(*obj.inputs(200.0))  # exactly five fields, in this order
+        assert all(np.ndim(q) == 0 and np.isfinite(float(q)) for q in ti)
+    assert not isinstance(jt.VehicleParams.paper(), jt.TrackLike)
+    for s in (10.0, 55.0, 200.0):  # the port and the original agree (1e-10 1/m, rad)
+        np.testing.assert_allclose(np.array(numpy_track.inputs(s), float),
+                                   np.array(track.inputs(s), float), rtol=1e-9, atol=1e-12)
+    ti = const.inputs(123.0)
+    assert (float(ti.curvature), float(ti.cant)) == (1 / 720.0, 0.05)
+    assert float(ti.dcurvature_ds) == float(ti.dcant_ds) == float(ti.d2cant_ds2) == 0.0

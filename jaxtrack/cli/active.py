@@ -31,12 +31,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("active guidance")
     g.add_argument("--controller", choices=CONTROLLERS, default="none",
                    help="none (passive, default); lqr: LQR designed on the linearised model "
-                        "with --q/--r; paper: the printed gain of eq. (11), columns read "
-                        "[y_b, phi_b, dy_b, dphi_b] (docs/reproduction.md). With a controller "
-                        "the passive run is simulated too and both are compared")
+                        "with --q/--r; paper: the printed gain of eq. (11) (its printed columns "
+                        "read [y_b, phi_b, dy_b, dphi_b], converted once to the order "
+                        "[y_b, dy_b, phi_b, dphi_b] of every gain jaxtrack shows; "
+                        "docs/reproduction.md). With a controller the passive run is "
+                        "simulated too and both are compared")
     g.add_argument("--q", type=_floats, default=None, metavar="Q1,Q2,Q3,Q4",
-                   help="LQR state weights on [y_b, dy_b, phi_b, dphi_b] (default: the "
-                        "printed 1,4,5,1)")
+                   help="LQR state weights on [y_b, dy_b, phi_b, dphi_b] (the order of every "
+                        "gain and weight jaxtrack shows) [1/m^2, s^2/m^2, 1/rad^2, s^2/rad^2] "
+                        "(default: the printed 1,4,5,1)")
     g.add_argument("--r", type=float, default=None, metavar="R",
                    help="LQR input weight, R = r I [1/N^2] (default: the printed 1e-10)")
     g.add_argument("--lqr-model", choices=("body", "truncated", "full"), default="body",
@@ -102,8 +105,13 @@ def describe(args: argparse.Namespace, controller) -> dict[str, Any]:
     """JSON description of the controller (kind, gain, limits)."""
     import numpy as np
 
-    return {"kind": args.controller, "K": np.asarray(controller.K).tolist(),
-            "Q_diag": args.q, "R": args.r, "lqr_model": args.lqr_model,
+    import jaxtrack as jt
+
+    K = np.asarray(controller.K)
+    return {"kind": args.controller, "K": K.tolist(),
+            "K_states": list(jt.BODY_STATE_NAMES if K.shape[1] == 4 else jt.STATE_NAMES),
+            "Q_diag": args.q, "Q_states": list(jt.BODY_STATE_NAMES), "R": args.r,
+            "lqr_model": args.lqr_model,
             "u_max_N": float(args.u_max), "tau_s": float(args.tau), "lag": controller.lag}
 
 

@@ -1,9 +1,12 @@
 """``jaxtrack modes``: modal analysis of the linearised vehicle, passive and closed loop.
 
 Prints, for the full 20-state model and the condensed 4-state body model, every mode's
-eigenvalue, natural frequency (Hz and rad/s), damping ratio and label, passive and under the
-printed gain of eq. (11) (read positions first) and the LQR gain of the printed weights.
-``--json`` prints the same tables as JSON instead.
+eigenvalue (a real one as a real number), natural frequency (Hz and rad/s), damping ratio,
+participation shares (body lateral / body yaw / beams, of the squared modal displacement at the
+guidance) and a distinct name (repeated kinds are numbered, "beam yaw 3/8"), passive and under
+the printed gain of eq. (11) (read positions first) and the LQR gain of the printed weights;
+then the gains, on the body states in the plant's order ``[y_b, dy_b, phi_b, dphi_b]`` (the one
+order of every gain and weight jaxtrack shows). ``--json`` prints the same as JSON instead.
 """
 
 from __future__ import annotations
@@ -36,7 +39,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def analyse(vehicle, speed: float, gains=GAINS) -> dict[str, Any]:
-    """``{model: {gain: [mode rows]}}`` for the full and the condensed body model."""
+    """``{model: {gain: [mode rows]}}`` for the full and the condensed body model, and under
+    ``"gains"`` each gain used, on the states ``jaxtrack.BODY_STATE_NAMES``."""
+    import numpy as np
+
     import jaxtrack as jt
 
     full = jt.linearize(vehicle, speed)
@@ -49,24 +55,49 @@ def analyse(vehicle, speed: float, gains=GAINS) -> dict[str, Any]:
         for g in gains:
             cl = ss if K[g] is None else ss.closed_loop(K[g])
             out[name][g] = jt.modes(cl, vehicle).as_rows()
+    out["gains"] = {g: {"states": list(jt.BODY_STATE_NAMES), "unit": GAIN_UNITS,
+                        "K": np.asarray(K[g]).tolist()} for g in gains if K[g] is not None}
     return out
 
 
+#: Units of the gain's columns, in the order of jaxtrack.BODY_STATE_NAMES.
+GAIN_UNITS = ["N/m", "N s/m", "N/rad", "N s/rad"]
+TITLES = {"passive": "passive",
+          "paper": "printed K of eq. (11) (columns read [y_b, phi_b, dy_b, dphi_b], shown "
+                   "converted to [y_b, dy_b, phi_b, dphi_b])",
+          "lqr": "LQR, Q = diag(1, 4, 5, 1) on [y_b, dy_b, phi_b, dphi_b], R = 1e-10 I, on "
+                 "the body model"}
+
+
+def _eigenvalue(r: dict[str, Any]) -> str:
+    re, im = r["eigenvalue_real_1_s"], r["eigenvalue_imag_1_s"]
+    return f"{re:.4f}" if r.get("real", im == 0) else f"{re:.4f} +- {im:.4f}i"
+
+
 def format_tables(result: dict[str, Any], speed: float) -> str:
-    titles = {"passive": "passive", "paper": "printed K (columns [y, phi, dy, dphi])",
-              "lqr": "LQR, Q = diag(1, 4, 5, 1), R = 1e-10 I, on the body model"}
-    lines = []
+    """The tables as printed: one per model and gain, then the gains on named states."""
+    lines = ["Shares: body lateral / body yaw / beams, of the squared modal displacement at the "
+             "guidance (y_b, l_x phi_b, y_e, l_g phi_e).", ""]
     for model, per in result.items():
+        if model == "gains":
+            continue
         for g, rows in per.items():
-            lines += [f"{model} model, {titles[g]}, v = {speed:g} m/s",
+            lines += [f"{model} model, {TITLES[g]}, v = {speed:g} m/s",
                       f"  {'eigenvalue [1/s]':>26}{'f_n [Hz]':>10}{'w_n [rad/s]':>13}"
-                      f"{'zeta':>8}  mode"]
+                      f"{'zeta':>8}  {'lat/yaw/beams [%]':<18} mode"]
             for r in rows:
-                re, im = r["eigenvalue_real_1_s"], r["eigenvalue_imag_1_s"]
-                ev = f"{re:.4f}" + (f" +- {im:.4f}i" if im > 0 else "")
-                lines.append(f"  {ev:>26}{r['f_n_Hz']:>10.3f}{r['omega_n_rad_s']:>13.3f}"
-                             f"{r['damping_ratio']:>8.3f}  {r['label']} ({r['dominant_state']})")
+                p = r["participation"]
+                share = (f"{100 * p['body lateral']:3.0f}/{100 * p['body yaw']:3.0f}/"
+                         f"{100 * (p['beam lateral'] + p['beam yaw']):3.0f}")
+                lines.append(f"  {_eigenvalue(r):>26}{r['f_n_Hz']:>10.3f}"
+                             f"{r['omega_n_rad_s']:>13.3f}{r['damping_ratio']:>8.3f}  "
+                             f"{share:<18} {r.get('name', r['label'])} ({r['dominant_state']})")
             lines.append("")
+    for g, d in result.get("gains", {}).items():
+        lines.append(f"gain K, {TITLES[g]} [" + ", ".join(d["unit"]) + "]:")
+        lines.append("  " + "".join(f"{s:>12}" for s in d["states"]))
+        lines += ["  " + "".join(f"{k:>12.5g}" for k in row) for row in d["K"]]
+        lines.append("")
     return "\n".join(lines)
 
 

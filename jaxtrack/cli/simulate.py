@@ -40,8 +40,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=20.0, metavar="M/S",
                    help="forward speed [m/s] (default: 20)")
     p.add_argument("--vehicle", type=Path, metavar="FILE",
-                   help="vehicle parameters TOML (default: the paper's; write one with this "
-                        "command and edit its vehicle.toml)")
+                   help="vehicle parameters TOML: keys are the VehicleParams field names "
+                        "(K_g = 240000.0), SI units, listed in its [units] table (default: "
+                        "the paper's; write one with this command and edit its vehicle.toml)")
     p.add_argument("--track", type=Path, metavar="FILE",
                    help="track TOML (default: the paper's, jaxtrack/data/paper_track.toml)")
     p.add_argument("--out", type=Path, default=Path("results/simulate"), metavar="DIR",
@@ -65,12 +66,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def steady_analytic(speed: float, curvature: float, cant: float, g: float) -> float:
-    r"""Quasi-static lateral acceleration on a canted curve, ``v^2/R cos(theta) - g sin(theta)``.
-
-    The unbalanced in-plane acceleration that the guide springs and running tires must supply
-    in steady curving [m/s^2] (``curvature = 1/R`` [1/m], ``cant = theta`` [rad]).
+    r"""Quasi-static lateral acceleration on a canted curve, ``v^2/R cos(theta) - g sin(theta)``
+    (:func:`jaxtrack.quasi_static_lateral_acceleration`) [m/s^2], as a float
+    (``curvature = 1/R`` [1/m], ``cant = theta`` [rad]).
     """
-    return speed**2 * curvature * math.cos(cant) - g * math.sin(cant)
+    from jaxtrack.model.dynamics import quasi_static_lateral_acceleration
+
+    return float(quasi_static_lateral_acceleration(speed, curvature, cant, g))
 
 
 def steady_design(track, s0: float, s1: float) -> dict[str, Any]:
@@ -155,7 +157,8 @@ def run(args: argparse.Namespace) -> int:
             "dt_save_requested_s": float(args.dt_save),
             "vehicle_file": str(args.vehicle) if args.vehicle else None,
             "track_file": str(args.track) if args.track else None,
-            "vehicle": vehicle.as_floats(),
+            "vehicle": vehicle.as_floats(),  # keys: the API's field names
+            "vehicle_units": {name: f.unit for name, f in jt.FIELDS.items()},
             "track": track.to_dict(),
             "solver": {"solver": settings.solver, "guide_force_tol_N": settings.guide_force_tol,
                        "rtol": settings.rtol, "atol": settings.atol,

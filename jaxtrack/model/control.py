@@ -22,8 +22,10 @@ class Controller(eqx.Module):
     """State-feedback guidance law ``u = -K x`` [N].
 
     Attributes:
-        K: gain, shape (4, 4) on the body states ``[y_b, dy_b, phi_b, dphi_b]`` or (4, 20) on
-            all plant states, in SI units (N/m, N s/m, N/rad, N s/rad).
+        K: gain, shape (4, 4) on the body states ``[y_b, dy_b, phi_b, dphi_b]`` (the plant's
+            order, ``jaxtrack.BODY_STATE_NAMES``: the one order of every gain and weight) or
+            (4, 20) on all plant states (``jaxtrack.STATE_NAMES``), in SI units (N/m, N s/m,
+            N/rad, N s/rad).
         u_max: actuator force limit [N] (``inf``: none); a hard clip.
         tau: first-order actuator time constant [s]: positive and finite when ``lag`` is
             True, 0 when it is False (any other value is a ValueError, not silently ignored).
@@ -55,6 +57,20 @@ class Controller(eqx.Module):
             raise ValueError(f"Controller.tau = {tau} s is given with lag=False, where it "
                              "would be ignored: use lag=True with a positive, finite tau [s], "
                              "or tau = 0 for no lag")
+
+    def __repr__(self) -> str:
+        """Gain shape and states, limit and lag with their units (a traced gain: its type)."""
+        try:
+            K = np.asarray(self.K)
+            gain = f"K={K.dtype.name}{list(K.shape)} max |K| {np.max(np.abs(K)):.4g}"
+            limits = f"u_max={float(self.u_max):g} N, tau={float(self.tau):g} s"
+        except Exception:  # traced: no values to show (a repr never fails)
+            gain, limits = f"K=f64{list(jnp.shape(self.K))} (traced)", "u_max, tau (traced)"
+        states = "y_b, dy_b, phi_b, dphi_b" if jnp.shape(self.K)[1] == 4 else "all 20 states"
+        return (f"Controller({gain} on [{states}] (N/m, N s/m, N/rad, N s/rad), {limits}, "
+                f"lag={self.lag})")
+
+    __str__ = __repr__
 
     @property
     def n_states(self) -> int:

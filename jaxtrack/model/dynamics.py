@@ -32,11 +32,18 @@ from jaxtrack.model.track import TrackInputs
 N_UNITS = 4
 N_STATES = 4 + 4 * N_UNITS
 UNIT_NAMES = ("front_left", "front_right", "rear_left", "rear_right")
+#: The units named by the main curve (inner: the side the curve turns to), in the order of
+#: every output column, table and figure that names them so.
+CURVE_UNIT_NAMES = ("front_inner", "front_outer", "rear_inner", "rear_outer")
 SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # sigma_i: +1 left, -1 right
 END = np.array([1.0, 1.0, -1.0, -1.0])  # +1 front, -1 rear
 TIRE_END = np.array([1.0, -1.0])  # leading, trailing guiding tire of a beam
 TIRE_NAMES = ("lead", "trail")
-STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b") + tuple(
+#: The body states in plant order: the one order of every gain and weight on the body states
+#: that the API, the CLI, the files and the printouts use (the paper's printed gain is
+#: converted to it once, in model/paper.py).
+BODY_STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b")
+STATE_NAMES = BODY_STATE_NAMES + tuple(
     f"{q}_e{i + 1}" for i in range(N_UNITS) for q in ("y", "dy", "phi", "dphi"))
 
 
@@ -207,6 +214,42 @@ def loads_at(sample: TrackSample, x, u, vehicle, speed, linear: bool = False) ->
                  F_t, alpha, F_y, M_z, body_force, body_moment, beam_force, beam_moment)
 
 
+def quasi_static_lateral_acceleration(speed, curvature, cant, g):
+    r"""Quasi-static in-plane lateral acceleration ``v^2 kappa cos(theta) - g sin(theta)``.
+
+    The unbalanced lateral acceleration of steady curving at speed ``v`` [m/s] on a curve of
+    curvature ``kappa = 1/R`` [1/m] and cant angle ``theta`` [rad], with gravity ``g``
+    [m/s^2] (pass the vehicle's ``g``): what the guide springs and running tires supply in
+    steady curving (D2, D7). The one place the formula is written: on floats and NumPy arrays
+    it computes with NumPy (a NumPy result), on JAX arrays and tracers with ``jax.numpy``.
+    """
+    xp = jnp if any(isinstance(a, jax.Array) for a in (speed, curvature, cant, g)) else np
+    return speed**2 * curvature * xp.cos(cant) - g * xp.sin(cant)
+
+
+def contact_loss_speed(vehicle, curvature, cant):
+    r"""Quasi-static estimate of the speed [m/s] above which the inner guiding tires unload on
+    a curve of curvature ``kappa`` [1/m] (signed, positive left) and cant ``theta`` [rad].
+
+    In steady curving the four guide units share the unbalanced lateral force ``m_b a``
+    (``a`` from :func:`quasi_static_lateral_acceleration`), so each inner unit carries
+    ``F_p - m_b a / 4`` and its tires unload at ``a = 4 F_p / m_b``:
+    ``v^2 = (4 F_p / m_b + g sin(theta')) / (|kappa| cos(theta'))`` with ``theta'`` the cant
+    towards the inside of the curve. The running tires' share of the force (which raises the
+    limit) and the transition's transient (which lowers it) are left out: an estimate, not a
+    bound. ``inf`` on straight track. Floats and NumPy arrays in, NumPy out.
+    """
+    k = np.asarray(curvature, dtype=float)
+    th = np.sign(k) * np.asarray(cant, dtype=float)
+    p = vehicle
+    limit = 4.0 * float(p.F_p) / float(p.m_b)
+    num = limit + float(p.g) * np.sin(th)
+    den = np.abs(k) * np.cos(th)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v2 = np.where(den > 0, num / np.where(den > 0, den, 1.0), np.inf)
+    return np.sqrt(np.where(v2 > 0, v2, np.inf))
+
+
 def inertial_terms(L: Loads, vehicle, speed):
     """Track-induced accelerations: returns ``(a_frame, a_cant, alpha_frame)``.
 
@@ -217,7 +260,7 @@ def inertial_terms(L: Loads, vehicle, speed):
     which acts on every body through its own inertia (D10).
     """
     v2 = speed**2
-    a_frame = v2 * L.curvature * jnp.cos(L.cant) - vehicle.g * jnp.sin(L.cant)
+    a_frame = quasi_static_lateral_acceleration(speed, L.curvature, L.cant, vehicle.g)
     return a_frame, vehicle.h_c * v2 * L.d2cant_ds2, v2 * L.dcurvature_ds
 
 

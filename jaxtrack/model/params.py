@@ -9,13 +9,19 @@ generated.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+import warnings
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import equinox as eqx
 import jax.numpy as jnp
+import numpy as np
+
+# The identified guide-spring values live with the paper's numbers they come from.
+from jaxtrack.model.paper import IDENTIFIED
 
 
 class Field(NamedTuple):
@@ -70,15 +76,6 @@ FIELDS: dict[str, Field] = {
                         "ASSUMPTION: numerical; 0.5 mm", True),
     "g": Field("g", "m/s^2", "gravitational acceleration", "standard value 9.81", False),
 }
-
-# Printed passive body eigenvalues and active data (section 4), used by the reproduction report.
-PAPER_PASSIVE_EIGENVALUES = (complex(-3.86, 10.36), complex(-2.41, 9.35))
-PAPER_ACTIVE_EIGENVALUES = (-674.81, -131.66, -0.47, -6.42)
-
-# Guide-spring values identified by tuning.identify_all (gradient through the eigenvalues of the
-# linearised model at 20 m/s to the printed passive ones); see VehicleParams.identified().
-IDENTIFIED = {"K_g": 240916.96545017185, "C_g": 14151.813040298955}
-
 
 def _as_float(x: Any) -> Any:
     """Store every parameter as a float64 array: a pytree leaf that jit traces, never a
@@ -141,6 +138,14 @@ class VehicleParams(eqx.Module):
         for name, meta in FIELDS.items():
             _check_value(name, getattr(self, name), meta)
 
+    def __repr__(self) -> str:
+        """Every field with its value and unit, ``VehicleParams(m_b=6600 kg, ...)``; a grid of
+        values shows its shape and range, a traced value (inside jit/vmap/grad) its type."""
+        parts = [f"{n}={_value_text(getattr(self, n), m.unit)}" for n, m in FIELDS.items()]
+        return "VehicleParams(" + ", ".join(parts) + ")"
+
+    __str__ = __repr__
+
     @classmethod
     def paper(cls) -> VehicleParams:
         """The paper's vehicle (appendix A) with the documented assumed values."""
@@ -149,9 +154,10 @@ class VehicleParams(eqx.Module):
     @classmethod
     def identified(cls) -> VehicleParams:
         """The paper's vehicle with ``K_g``, ``C_g`` identified from the printed passive
-        eigenvalues (``tuning.identify_all``; stored in tuning/identified.json, which
-        tests/test_params.py checks against these values). Residual mismatch 3.6 % (two
-        parameters cannot place four printed numbers; docs/model.md section 8)."""
+        eigenvalues (``tuning.identify_all``; the values are ``jaxtrack.model.paper.IDENTIFIED``,
+        the run's record is tuning/identified.json, which tests/test_params.py checks).
+        Residual mismatch 3.6 % (two parameters cannot place four printed numbers;
+        docs/model.md section 8)."""
         return cls(K_g=IDENTIFIED["K_g"], C_g=IDENTIFIED["C_g"])
 
     def replace(self, **changes: Any) -> VehicleParams:
@@ -177,56 +183,100 @@ class VehicleParams(eqx.Module):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], *, source: str = "<dict>") -> VehicleParams:
-        """Build a vehicle from ``{"<field>_<unit-tag>": value}``.
+        """Build a vehicle from ``{"<field>": value}``, the keys of :meth:`to_toml`.
 
-        Keys carry their unit so a file is unambiguous: ``m_b_kg = 6600``, ``K_g_N_per_m =
-        250e3``... (:func:`toml_key` gives each field's key). A ``base = "paper"`` key starts
-        from the paper's vehicle and overrides only the given keys; without it every field must
-        be given. An unknown key, a missing key, a non-number, a NaN or a non-positive physical
+        The keys are the field names, as in the API, ``--param`` and summary.json (``m_b =
+        6600``, ``K_g = 250e3``); the values are in the SI units of :data:`FIELDS`, stated once
+        in an optional ``[units]`` table (``units = {"K_g": "N/m", ...}``), which must agree
+        with them (a file cannot ask for kN/m). A ``base = "paper"`` key starts from the
+        paper's vehicle and overrides only the given keys; without it every field must be
+        given. An unknown key, a missing key, a non-number, a NaN or a non-positive physical
         value raises ``ValueError`` naming the key, the value and the unit.
+
+        The unit-tagged keys of jaxtrack 0.1 (``K_g_N_per_m``, :func:`unit_key`) are still
+        read, each with a ``FutureWarning`` that names the key to write instead.
         """
         data = dict(data)
         base = data.pop("base", None)
         if base not in (None, "paper"):
             raise ValueError(f"{source}: 'base' must be \"paper\" or absent, got {base!r}")
-        by_key = {toml_key(n): n for n in FIELDS}
+        _check_units_table(data.pop("units", None), source)
+        old_keys = {unit_key(n): n for n in FIELDS}
         values: dict[str, float] = {}
         for key, value in data.items():
-            if key not in by_key:
-                # a bare field name ("K_g") gets its unit-bearing key; else a close match
-                hint = ([toml_key(key)] if key in FIELDS else
-                        [k for k in by_key if k.split("_")[0] == key.split("_")[0]])
+            if key in FIELDS:
+                name = key
+            elif key in old_keys:
+                name = old_keys[key]
+                if name in data:
+                    raise ValueError(f"{source}: {name!r} is given twice, as {name!r} and as "
+                                     f"its old name {key!r}; keep {name!r}")
+                warnings.warn(f"{source}: key {key!r} is the old unit-tagged name of {name!r}: "
+                              f"write {name} = {value!r} (its unit, {FIELDS[name].unit}, is "
+                              "stated once in the file's [units] table); the old keys will "
+                              "stop being read in a later version", FutureWarning,
+                              stacklevel=3)
+            else:
+                hint = [k for k in FIELDS if k.split("_")[0] == key.split("_")[0]]
                 raise ValueError(
                     f"{source}: unknown key {key!r}"
                     + (f" (did you mean {hint[0]!r}?)" if hint else "")
-                    + f"; known keys: {', '.join(by_key)}")
-            name = by_key[key]
+                    + f"; known keys: {', '.join(FIELDS)}")
             if isinstance(value, bool) or not isinstance(value, int | float):
                 raise ValueError(f"{source}: {key} must be a number in {FIELDS[name].unit}, "
                                  f"got {value!r}")
             values[name] = float(value)
         if base is None:
-            missing = [toml_key(n) for n in FIELDS if n not in values]
+            missing = [n for n in FIELDS if n not in values]
             if missing:
                 raise ValueError(f"{source}: missing key {missing[0]!r} "
-                                 f"({FIELDS[by_key[missing[0]]].description}, "
-                                 f"{FIELDS[by_key[missing[0]]].unit}); "
+                                 f"({FIELDS[missing[0]].description}, "
+                                 f"{FIELDS[missing[0]].unit}); "
                                  "give every key or set base = \"paper\"")
         for name, value in values.items():  # name the file and the key, not only the field
             try:
                 _check_value(name, value, FIELDS[name])
             except ValueError as e:
-                raise ValueError(f"{source}: {toml_key(name)}: {e}") from None
+                raise ValueError(f"{source}: {name}: {e}") from None
         return cls.paper().replace(**values)
 
     def to_toml(self) -> str:
-        """The vehicle as TOML text that :meth:`from_toml` reads back exactly."""
-        lines = ["# jaxtrack vehicle parameters (SI units in the key names)"]
+        """The vehicle as TOML text that :meth:`from_toml` reads back exactly: one key per
+        field, named as in the API, and the units once, in the ``[units]`` table at the end."""
+        lines = ["# jaxtrack vehicle parameters. The keys are the field names of",
+                 "# jaxtrack.VehicleParams (as in --param and summary.json); the values are in",
+                 "# SI units, listed once in the [units] table at the end of the file.",
+                 "# Read it back with `jaxtrack simulate --vehicle FILE`; with base = \"paper\"",
+                 "# a file need give only the keys it changes."]
         for name, meta in FIELDS.items():
             tag = " (ASSUMED)" if meta.assumed else ""
             lines.append(f"# {meta.description}{tag}")
-            lines.append(f"{toml_key(name)} = {float(getattr(self, name))!r}")
+            lines.append(f"{name} = {float(getattr(self, name))!r}")
+        lines += ["", "[units]"]
+        lines += [f'{name} = "{meta.unit}"' for name, meta in FIELDS.items()]
         return "\n".join(lines) + "\n"
+
+
+def units() -> dict[str, str]:
+    """``{field: SI unit}``: the units map written beside the values in JSON and TOML."""
+    return {name: meta.unit for name, meta in FIELDS.items()}
+
+
+def _check_units_table(table: Any, source: str) -> None:
+    """A file's ``[units]`` table, if any, must name known fields with their SI unit."""
+    if table is None:
+        return
+    if not isinstance(table, dict):
+        raise ValueError(f"{source}: 'units' must be a table {{field = \"unit\"}}, "
+                         f"got {table!r}")
+    for key, unit in table.items():
+        if key not in FIELDS:
+            raise ValueError(f"{source}: units.{key}: no such field; known fields: "
+                             f"{', '.join(FIELDS)}")
+        if unit != FIELDS[key].unit:
+            raise ValueError(f"{source}: units.{key} = {unit!r}, but jaxtrack reads {key} in "
+                             f"{FIELDS[key].unit!r} (SI): convert the value and write "
+                             f"{FIELDS[key].unit!r}")
 
 
 _UNIT_TAGS = {"kg": "kg", "kg*m^2": "kg_m2", "N/m": "N_per_m", "N*s/m": "N_s_per_m",
@@ -234,9 +284,26 @@ _UNIT_TAGS = {"kg": "kg", "kg*m^2": "kg_m2", "N/m": "N_per_m", "N*s/m": "N_s_per
               "m/s^2": "m_per_s2"}
 
 
-def toml_key(name: str) -> str:
-    """The unit-bearing TOML key of a field, e.g. ``K_g`` -> ``K_g_N_per_m``."""
+def unit_key(name: str) -> str:
+    """The field's name with its unit, e.g. ``K_g`` -> ``K_g_N_per_m``: the CSV column of a
+    swept field (CSV columns carry their unit), and the TOML key of jaxtrack 0.1."""
     return f"{name}_{_UNIT_TAGS[FIELDS[name].unit]}"
+
+
+def _value_text(value: Any, unit: str) -> str:
+    """``6600 kg``; ``f64[7] 1.5e+05..3e+05 N/m`` for an array; ``f64[] (traced) kg``."""
+    try:
+        arr = np.asarray(value)
+    except Exception:  # a tracer cannot be converted: show its type only (a repr never fails)
+        shape = ",".join(str(d) for d in getattr(value, "shape", ()))
+        return f"{getattr(getattr(value, 'dtype', None), 'name', '?')}[{shape}] (traced) {unit}"
+    if arr.ndim == 0:
+        return f"{float(arr):.6g} {unit}"
+    shape = ",".join(str(d) for d in arr.shape)
+    return f"{arr.dtype.name}[{shape}] {np.min(arr):.6g}..{np.max(arr):.6g} {unit}"
+
+
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(VehicleParams)}
 
 
 def _check_value(name: str, value: Any, meta: Field) -> None:
@@ -261,6 +328,15 @@ def _check_value(name: str, value: Any, meta: Field) -> None:
                          f"({meta.description})")
 
 
+def default(name: str) -> float:
+    """The default value of field ``name`` (appendix A or the documented assumption) as a
+    float, without building a vehicle: the one place each default is written is the field
+    declaration of :class:`VehicleParams`."""
+    if name not in FIELDS:
+        raise ValueError(f"VehicleParams has no field {name!r}; known fields: {', '.join(FIELDS)}")
+    return float(_DEFAULTS[name])
+
+
 def assumptions(vehicle: VehicleParams | None = None) -> list[dict[str, Any]]:
     """Every assumed parameter with its value, unit and reason (for reports)."""
     vehicle = vehicle or VehicleParams.paper()
@@ -269,4 +345,4 @@ def assumptions(vehicle: VehicleParams | None = None) -> list[dict[str, Any]]:
             for n, m in FIELDS.items() if m.assumed]
 
 
-__all__ = ["VehicleParams", "FIELDS", "toml_key", "assumptions"]
+__all__ = ["VehicleParams", "FIELDS", "unit_key", "units", "assumptions", "default"]

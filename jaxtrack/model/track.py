@@ -14,7 +14,7 @@ kind) are one evaluation of the alignment; the file format lives in `track_io.py
 
 import math
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import equinox as eqx
 import jax
@@ -169,6 +169,22 @@ class TrackInputs(NamedTuple):
     cant: Array  # rad
     dcant_ds: Array  # rad/m
     d2cant_ds2: Array  # rad/m^2
+
+
+@runtime_checkable
+class TrackLike(Protocol):
+    """What the equations of motion read of a track: the five :class:`TrackInputs` at a
+    station ``s`` [m] of the body C.G. (``model/dynamics.py``, :func:`track_sample`, reads
+    nothing else; the guiding-tire stations come from the same ``inputs``).
+
+    Every track-like class satisfies it: :class:`Track`, ``ConstantTrack``
+    (numerics/linear.py, the linearisation's constant inputs) and the NumPy port's track in
+    benchmarks/_numpy_model.py (tests/test_track.py checks each). A run (``simulate``,
+    ``sweep``) also needs the track's ``length`` [m]; ``breaks()`` (stations where the inputs
+    are not smooth) is optional.
+    """
+
+    def inputs(self, s: ArrayLike) -> TrackInputs: ...
 
 
 def _arc_integral(xi, b):

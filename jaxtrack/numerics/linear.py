@@ -29,13 +29,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, UNIT_NAMES, Model, vector_field
+from jaxtrack.model import checks
+from jaxtrack.model.dynamics import (
+    BODY_STATE_NAMES,
+    N_STATES,
+    STATE_NAMES,
+    UNIT_NAMES,
+    Model,
+    vector_field,
+)
 from jaxtrack.model.track import TrackInputs
 
-BODY_STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b")
 INPUT_NAMES = tuple(f"u_{n}_N" for n in UNIT_NAMES)
 DISTURBANCE_NAMES = ("curvature_1_m", "cant_rad")
 MODE_KINDS = ("body lateral", "body yaw", "beam lateral", "beam yaw")
+#: |Im lambda| <= REAL_TOL |lambda| counts as a real eigenvalue (rounding of a repeated root).
+REAL_TOL = 1e-9
 
 
 class ConstantTrack(eqx.Module):
@@ -171,11 +180,14 @@ def linearize(vehicle, speed) -> StateSpace:
         A :class:`StateSpace` with the paper's state order.
 
     Raises:
+        TypeError: ``vehicle`` is not a VehicleParams or ``speed`` not a real number.
         ValueError: (eager calls) if the rest state is not an equilibrium of the model.
     """
+    checks.vehicle("linearize", vehicle)
+    checks.speed("linearize", speed, ndim=(0,))
     try:
         v = float(speed)
-    except (TypeError, jax.errors.ConcretizationTypeError):
+    except jax.errors.ConcretizationTypeError:
         v = 1.0  # traced: checked by the caller
     if not (v > 0 and np.isfinite(v)):
         raise ValueError(f"speed = {speed} m/s must be positive and finite")
@@ -264,8 +276,11 @@ class Modes(NamedTuple):
         damping_ratio: ``zeta = -Re(lambda) / |lambda|`` (1 for a stable real mode; < 0 for
             an unstable mode).
         labels: ``"body lateral"``, ``"body yaw"``, ``"beam lateral"`` or ``"beam yaw"``.
-        participation: (n_modes, 4) shares of the modal displacement in those four groups.
+        participation: (n_modes, 4) shares of the modal displacement in those four groups
+            (see :func:`modes`; each row sums to 1).
         dominant_state: the position state with the largest weighted share.
+        names: distinct names: the label, numbered ``"beam yaw 3/8"`` where several modes
+            share it (in order of natural frequency).
     """
 
     eigenvalues: np.ndarray
@@ -276,14 +291,18 @@ class Modes(NamedTuple):
     labels: tuple[str, ...]
     participation: np.ndarray
     dominant_state: tuple[str, ...]
+    names: tuple[str, ...] = ()
 
     def as_rows(self) -> list[dict[str, Any]]:
         """The modes as JSON-friendly rows."""
+        names = self.names or self.labels
         return [dict(eigenvalue_real_1_s=float(lam.real), eigenvalue_imag_1_s=float(lam.imag),
-                     omega_n_rad_s=float(w), f_n_Hz=float(f), f_d_Hz=float(fd),
-                     damping_ratio=float(z), label=lab, dominant_state=dom,
+                     real=bool(lam.imag == 0), omega_n_rad_s=float(w), f_n_Hz=float(f),
+                     f_d_Hz=float(fd), damping_ratio=float(z), label=lab, name=name,
+                     dominant_state=dom,
                      participation={k: float(p) for k, p in zip(MODE_KINDS, part, strict=True)})
-                for lam, w, f, fd, z, lab, part, dom in zip(*self, strict=True)]
+                for lam, w, f, fd, z, lab, part, dom, name in zip(*self[:-1], names,
+                                                                   strict=True)]
 
 
 def _position_groups(state_names, l_x: float, l_g: float):
@@ -308,7 +327,9 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     lateral), ``l_x phi_b`` (body yaw), ``y_ei`` (beam lateral) and ``l_g phi_ei`` (beam yaw);
     each yaw angle is weighted by the lever arm that turns it into a lateral displacement
     where the body or beam meets the guidance (the guide arm at ``l_x``, the guiding tire at
-    ``l_g``), so that the groups compare in metres.
+    ``l_g``), so that the groups compare in metres. ``participation`` holds each group's share
+    of the squared modal displacement ``sum |v_i w_i|^2`` (eigenvector ``v``, lever arm
+    ``w``), not of the modal energy.
 
     Args:
         ss: a :class:`StateSpace` (full or body model, passive or :meth:`~StateSpace.
@@ -323,6 +344,9 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     if not groups:
         raise ValueError("the StateSpace has no position states to label the modes by")
     lam, vec = np.linalg.eig(np.asarray(ss.A, dtype=float))
+    # A real eigenvalue that rounding left with an imaginary part of a few ulps (a repeated
+    # root splits so) is real: printed as such, and both members of such a "pair" are kept.
+    lam = np.where(np.abs(lam.imag) <= REAL_TOL * np.abs(lam), lam.real + 0j, lam)
     keep = lam.imag >= 0 if one_per_pair else np.ones(lam.shape, bool)
     # Sort by natural frequency, ties by the imaginary part.
     order = np.lexsort((lam.imag, np.abs(lam)))
@@ -339,8 +363,14 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     omega = np.abs(lam)
     zeta = np.where(omega > 0, -lam.real / np.where(omega > 0, omega, 1.0), np.nan)
     labels = tuple(MODE_KINDS[g] for g in np.argmax(part, axis=1))
+    count = {lab: labels.count(lab) for lab in labels}
+    seen: dict[str, int] = {}
+    names = []
+    for lab in labels:
+        seen[lab] = seen.get(lab, 0) + 1
+        names.append(lab if count[lab] == 1 else f"{lab} {seen[lab]}/{count[lab]}")
     return Modes(lam, omega, omega / (2 * np.pi), np.abs(lam.imag) / (2 * np.pi), zeta, labels,
-                 part, tuple(dominant))
+                 part, tuple(dominant), tuple(names))
 
 
 def body_eigenvalues(ss: StateSpace, vehicle=None):

@@ -51,6 +51,7 @@ traced values: there an invalid input, like a failed solve, returns P filled wit
 bad system in a batch does not stop the others (an `equinox.error_if` halt would stop them).
 """
 
+import numbers
 from typing import NamedTuple
 
 import jax
@@ -340,8 +341,21 @@ def _raise_failure(A, B, Q, R, rel, hurwitz, t) -> None:
     )
 
 
+def _check_types(func: str, A, B, Q, R) -> None:
+    """A TypeError naming the argument for anything but an array or a number."""
+    for name, x in zip("ABQR", (A, B, Q, R), strict=True):
+        if isinstance(x, np.ndarray | jax.Array | numbers.Real | list | tuple) \
+                and not isinstance(x, bool | str):
+            continue
+        hint = ("; for a model use jaxtrack.lqr_gain(ss, Q, R), or pass ss.A and ss.B"
+                if hasattr(x, "A") and hasattr(x, "B") else "")
+        raise TypeError(f"{func}: {name} must be an array (A (n, n), B (n, m), Q (n, n), "
+                        f"R (m, m)), got {type(x).__name__}{hint}")
+
+
 def _checked_care(A, B, Q, R, q_psd: bool) -> jax.Array:
     """`care`, with Q also required positive semi-definite if `q_psd`."""
+    _check_types("lqr" if q_psd else "care", A, B, Q, R)
     A, B, Q, R = (jnp.asarray(x, dtype=jnp.float64) for x in (A, B, Q, R))
     _check_shapes(A, B, Q, R)
     _check_size(A.shape[0])

@@ -16,9 +16,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from jaxtrack.io import save_figure
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 
 Columns = dict[str, np.ndarray]
-UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS = CURVE_UNIT_NAMES
 STYLES = ({"color": "0.25", "lw": 1.6}, {"color": "tab:red", "lw": 1.4},
           {"color": "tab:blue", "lw": 1.4}, {"color": "tab:green", "lw": 1.4})
 DPI = 150

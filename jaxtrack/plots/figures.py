@@ -21,10 +21,11 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
 from jaxtrack.io import save_figure
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 
 Columns = dict[str, np.ndarray]
 
-UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS = CURVE_UNIT_NAMES
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")
 UNIT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 SECTION_COLORS = {"straight": "white", "transition": "#fff2cc", "arc": "#dbe9f6"}
@@ -90,11 +91,15 @@ def _speed(cols: Columns) -> float:
     return float((s[-1] - s[0]) / (t[-1] - t[0]))
 
 
-def quasi_static_lat_accel(cols: Columns, g: float = 9.81) -> np.ndarray:
-    r"""``v^2 kappa cos(theta) - g sin(theta)`` along the run [m/s^2] (at the body C.G.)."""
-    v = _speed(cols)
-    th = cols["cant_rad"]
-    return v**2 * cols["curvature_1_m"] * np.cos(th) - g * np.sin(th)
+def quasi_static_lat_accel(cols: Columns, g: float | None = None) -> np.ndarray:
+    r"""``v^2 kappa cos(theta) - g sin(theta)`` along the run [m/s^2] (at the body C.G.;
+    ``g`` [m/s^2] default: the vehicle's default)."""
+    from jaxtrack.model.dynamics import quasi_static_lateral_acceleration
+    from jaxtrack.model.params import default
+
+    g = default("g") if g is None else g
+    return quasi_static_lateral_acceleration(_speed(cols), np.asarray(cols["curvature_1_m"]),
+                                             np.asarray(cols["cant_rad"]), float(g))
 
 
 def _legend_below(ax: Axes, ncol: int, fontsize: float = 7.5) -> None:
@@ -232,7 +237,7 @@ def _panel_e(ax: Axes, cols: Columns, g: float) -> None:
 
 
 def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | None = None,
-                 g: float = 9.81) -> list[Path]:
+                 g: float | None = None) -> list[Path]:
     """Figure 3 of the paper, (a)-(e): five PNGs and one multi-panel PNG.
 
     Writes ``<prefix>a_guide_spring_forces.png``, ``<prefix>b_yaw_rate.png``,
@@ -245,7 +250,8 @@ def plot_figure3(columns: Columns, path_prefix: str | Path, *, preload: float | 
         path_prefix: e.g. ``results/simulate/figure3``.
         preload: guide-spring preload F_p [N] drawn dashed in (a); default: the forces at t = 0
             (the run starts at rest).
-        g: gravitational acceleration [m/s^2] for the analytic value in (e).
+        g: gravitational acceleration [m/s^2] for the analytic value in (e) (default: the
+            vehicle's default ``g``).
 
     Returns:
         The paths written.

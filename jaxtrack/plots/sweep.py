@@ -14,8 +14,10 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from jaxtrack.io import save_figure
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES, quasi_static_lateral_acceleration
+from jaxtrack.model.params import default
 
-UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS = CURVE_UNIT_NAMES
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")
 UNIT_COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red")
 DPI = 150
@@ -121,12 +123,17 @@ def plot_paper_studies(results: dict, directory: str | Path) -> list[Path]:
     return paths
 
 
-def plot_speed_cant(results: dict, directory: str | Path, paper: tuple = (0.05, 0.37)) -> Path:
+def plot_speed_cant(results: dict, directory: str | Path, paper: tuple | None = None) -> Path:
     """Peak and steady lateral acceleration against speed for several cants, with the
     paper's two printed values and the quasi-static curve of each cant.
 
-    ``results``: ``{label: (SweepResult over speed, cant angle [rad], radius [m])}``.
+    ``results``: ``{label: (SweepResult over speed, cant angle [rad], radius [m])}``;
+    ``paper``: the printed values at 12 and 20 m/s [m/s^2] (default: ``model/paper.py``).
     """
+    if paper is None:
+        from jaxtrack.model.paper import SECTION3
+
+        paper = (SECTION3["lat_accel_12_m_s2"], SECTION3["lat_accel_20_m_s2"])
     fig = Figure(figsize=(6.0, 4.0), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -140,7 +147,8 @@ def plot_speed_cant(results: dict, directory: str | Path, paper: tuple = (0.05, 
         ax.plot(v, peak[:, 0], "o-", color=c, ms=4, label=f"peak, {label}")
         ax.plot(v, steady[:, 0], "s--", color=c, ms=3, mfc="none", label=f"steady, {label}")
         vv = np.linspace(v.min(), v.max(), 100)
-        ax.plot(vv, vv**2 / radius * np.cos(theta) - 9.81 * np.sin(theta), ":", color=c,
+        ax.plot(vv, quasi_static_lateral_acceleration(vv, 1.0 / radius, theta, default("g")), ":",
+                color=c,
                 lw=1, label=f"$v^2/R\\,\\cos\\theta - g\\sin\\theta$, {label}")
     ax.plot([12.0, 20.0], list(paper), "k*", ms=10, label="paper (section 3)")
     ax.axhline(0.0, color="k", lw=0.6)

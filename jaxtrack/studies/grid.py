@@ -15,10 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxtrack.io import write_csv, write_json
-from jaxtrack.model.params import FIELDS, toml_key
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
+from jaxtrack.model.params import FIELDS, unit_key
 from jaxtrack.model.track import Track
 
-UNITS_ORDER = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS_ORDER = CURVE_UNIT_NAMES
 #: Time series reduced to summaries (names and units as in :func:`jaxtrack.Trajectory.columns`).
 QUANTITIES = (
     "y_body_m", "yaw_body_rad", "yaw_rate_body_rad_s", "lat_accel_body_m_s2",
@@ -101,7 +102,7 @@ def column_name(axis: str) -> str:
     if axis == "speed":
         return "speed_m_s"
     if axis in FIELDS:
-        return toml_key(axis)
+        return unit_key(axis)
     return f"{axis}_m"
 
 

@@ -17,7 +17,8 @@ Conventions fixed here (docs/reproduction.md, "Conventions"):
   columns 1 and 3 as lateral gains. The physically consistent reading, and the only one under
   which K stabilises the model and reproduces the printed closed-loop eigenvalues, is
   ``[y_b, phi_b, dy_b, dphi_b]`` (positions first). :func:`paper_gain` returns either,
-  converted to this project's state order ``[y_b, dy_b, phi_b, dphi_b]``.
+  converted (in model/paper.py, once) to the plant's state order ``[y_b, dy_b, phi_b, dphi_b]``,
+  the one order of every gain and weight the user sees.
 * "106 x" in the text is read as 10^6.
 """
 
@@ -28,32 +29,22 @@ from typing import Any, NamedTuple
 import jax.numpy as jnp
 import numpy as np
 
+from jaxtrack.model import paper
 from jaxtrack.model.control import Controller
 from jaxtrack.numerics.linear import StateSpace, body_model, linearize
 from jaxtrack.numerics.riccati import lqr
 
-#: The printed gain of eq. (11), in N per (m, m/s, rad, rad/s), columns as printed.
-PAPER_K_PRINTED = 1e6 * np.array([
-    [-0.347, -2.882, -1.108, -0.500],
-    [0.347, 2.882, 1.108, 0.500],
-    [-0.358, 2.696, -1.107, 0.498],
-    [0.358, -2.696, 1.107, -0.498],
-])
-#: The printed weights of eq. (10) (section 4): Q = diag(1, 4, 5, 1), R = 1e-10 I.
-PAPER_Q_DIAG = (1.0, 4.0, 5.0, 1.0)
-PAPER_R = 1e-10
-
-#: What each printed column multiplies, under the two readings.
-COLUMN_ORDERS = {
-    "positions_first": ("y_b", "phi_b", "dy_b", "dphi_b"),
-    "stated": ("y_b", "dy_b", "phi_b", "dphi_b"),
-}
-_STATE_ORDER = ("y_b", "dy_b", "phi_b", "dphi_b")
+#: The printed weights and gain of section 4 (model/paper.py, their one home). PAPER_Q_DIAG is
+#: diag(Q) in the plant's state order [y_b, dy_b, phi_b, dphi_b], as every gain and weight here.
+PAPER_Q_DIAG = paper.Q_DIAG
+PAPER_R = paper.R
+COLUMN_ORDERS = paper.K_COLUMN_READINGS
 LQR_MODELS = ("body", "full", "truncated")
 
 
 def paper_gain(columns: str = "positions_first") -> np.ndarray:
-    """The printed K of eq. (11) in the state order ``[y_b, dy_b, phi_b, dphi_b]`` (4, 4).
+    """The printed K of eq. (11) in the plant's state order ``[y_b, dy_b, phi_b, dphi_b]``
+    (4, 4) [N/m, N s/m, N/rad, N s/rad] (``jaxtrack.model.paper.printed_gain``).
 
     Args:
         columns: how to read the printed columns: ``"positions_first"`` (default, the
@@ -62,8 +53,7 @@ def paper_gain(columns: str = "positions_first") -> np.ndarray:
     """
     if columns not in COLUMN_ORDERS:
         raise ValueError(f"columns must be one of {sorted(COLUMN_ORDERS)}, got {columns!r}")
-    order = COLUMN_ORDERS[columns]
-    return PAPER_K_PRINTED[:, [order.index(s) for s in _STATE_ORDER]]
+    return paper.printed_gain(columns)
 
 
 def _weight(x, n: int, name: str):
@@ -225,6 +215,6 @@ def side_by_side(passive, active, labels: tuple[str, str] = ("passive", "active"
     return out
 
 
-__all__ = ["PAPER_K_PRINTED", "PAPER_Q_DIAG", "PAPER_R", "COLUMN_ORDERS", "paper_gain",
+__all__ = ["PAPER_Q_DIAG", "PAPER_R", "COLUMN_ORDERS", "paper_gain",
            "lqr_gain", "lqr_controller", "paper_controller", "InverseLQR", "inverse_lqr",
            "side_by_side"]

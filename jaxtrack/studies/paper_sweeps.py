@@ -18,31 +18,35 @@ from typing import Any
 
 import numpy as np
 
-from jaxtrack.model.params import VehicleParams
+from jaxtrack.model import paper
+from jaxtrack.model.dynamics import quasi_static_lateral_acceleration
+from jaxtrack.model.params import VehicleParams, default
 from jaxtrack.model.track import PAPER_CANT_BASE, Track
 from jaxtrack.numerics.rollout import SolverSettings
 from jaxtrack.studies.grid import UNITS_ORDER, SweepResult
 from jaxtrack.studies.sweep import sweep
 
-K_G0, KG_FACTORS = 240e3, (0.7, 0.8, 0.9, 1.0, 1.1, 1.19, 1.3)
+#: The K_g study: factors on the model's (assumed) default K_g.
+K_G0, KG_FACTORS = default("K_g"), (0.7, 0.8, 0.9, 1.0, 1.1, 1.19, 1.3)
 SPEEDS = tuple(float(v) for v in range(12, 21))
 L_X = (1.425, 1.625, 1.825, 2.025, 2.225, 2.425, 2.625)
 F_P = (100.0, 200.0, 300.0, 500.0, 1000.0, 2000.0, 3000.0, 4000.0, 6000.0)
-PAPER = {"K_g_plus19_lat_accel_pct": 0.06, "K_g_plus19_yaw_rate_pct": -16.0,
-         "lat_accel_12_m_s2": 0.05, "lat_accel_20_m_s2": 0.37}
-K_GW = 320e3  # guiding-tire stiffness of the paper's appendix [N/m]
+PAPER = paper.SECTION3  # the printed results of section 3 (model/paper.py)
+K_GW = default("K_gw")  # guiding-tire stiffness of the paper's appendix [N/m]
 #: The studies drawn as Figures 4-6 and the preload figure, in the order they run.
 STUDIES = ("K_g", "speed", "l_x", "l_x_tied", "F_p")
 #: The speed study with the cant the paper's printed values would need.
 ALT_CANT = "speed_alt_cant"
 
 
-def quasi_static(v, radius: float, theta: float, g: float = 9.81):
-    """Steady in-plane lateral acceleration on the arc, ``v^2/R cos(theta) - g sin(theta)``."""
-    return np.asarray(v, float) ** 2 / radius * math.cos(theta) - g * math.sin(theta)
+def quasi_static(v, radius: float, theta: float, g: float):
+    """Steady in-plane lateral acceleration on the arc, ``v^2/R cos(theta) - g sin(theta)``
+    (:func:`jaxtrack.quasi_static_lateral_acceleration`) [m/s^2], as a NumPy array."""
+    return np.asarray(quasi_static_lateral_acceleration(np.asarray(v, float), 1.0 / radius,
+                                                        theta, g))
 
 
-def cant_for(a12: float, a20: float, radius: float, g: float = 9.81) -> dict[str, float]:
+def cant_for(a12: float, a20: float, radius: float, g: float) -> dict[str, float]:
     """What the paper's two values would need: the cant angle at radius ``radius`` that gives
     ``a12`` at 12 m/s (and what it then gives at 20 m/s), and the (R, theta) pair fitting both.
 
@@ -121,7 +125,8 @@ def paper_sweeps(vehicle: VehicleParams | None = None, track: Track | None = Non
     # What the printed 0.05 -> 0.37 m/s^2 would need: the cant that gives 0.05 at 12 m/s.
     theta0 = float(np.max(np.abs(np.asarray(track.cant_start))))
     radius = 1.0 / float(np.max(np.abs(np.asarray(track.curvature_start))))
-    need = cant_for(PAPER["lat_accel_12_m_s2"], PAPER["lat_accel_20_m_s2"], radius)
+    g = float(vehicle.g)
+    need = cant_for(PAPER["lat_accel_12_m_s2"], PAPER["lat_accel_20_m_s2"], radius, g)
     cant_m = PAPER_CANT_BASE * math.sin(math.radians(need["theta_deg_at_R"]))
     alt = Track.from_dict({**track.to_dict(), "segment": [
         {**s, "cant_m": cant_m} if s["type"] == "arc" else s
@@ -129,7 +134,7 @@ def paper_sweeps(vehicle: VehicleParams | None = None, track: Track | None = Non
     sp_alt = timed(ALT_CANT, trk=alt, speeds=SPEEDS)
 
     numbers = _numbers(kg, sp, results["l_x"], results["l_x_tied"], results["F_p"], sp_alt,
-                       theta0, radius, need, cant_m)
+                       theta0, radius, need, cant_m, g)
     numbers["timings_s"] = timings
     numbers["figures"] = []
     numbers["settings"] = {"n_save": n_save, "duration": duration, "chunk_size": chunk_size,
@@ -160,7 +165,8 @@ def _row(res, i) -> dict[str, float]:
     }
 
 
-def _numbers(kg, sp, lx, lx_tied, fp, sp_alt, theta0, radius, need, cant_m) -> dict[str, Any]:
+def _numbers(kg, sp, lx, lx_tied, fp, sp_alt, theta0, radius, need, cant_m, g
+             ) -> dict[str, Any]:
     kg_vals = kg.axes["K_g"]
     i0 = int(np.argmin(abs(kg_vals - K_G0)))
     i1 = int(np.argmin(abs(kg_vals - 1.19 * K_G0)))
@@ -190,9 +196,9 @@ def _numbers(kg, sp, lx, lx_tied, fp, sp_alt, theta0, radius, need, cant_m) -> d
         },
         "speed": {
             "values_m_s": v.tolist(), "rows": rows_v,
-            "quasi_static_m_s2": quasi_static(v, radius, theta0).tolist(),
+            "quasi_static_m_s2": quasi_static(v, radius, theta0, g).tolist(),
             "cant_deg": math.degrees(theta0), "radius_m": radius,
-            "balance_speed_m_s": math.sqrt(9.81 * radius * math.tan(theta0)),
+            "balance_speed_m_s": math.sqrt(g * radius * math.tan(theta0)),
             "lat_accel_peak_12_20_m_s2": [rows_v[i12]["peak_lat_accel_m_s2"],
                                           rows_v[i20]["peak_lat_accel_m_s2"]],
             "lat_accel_steady_12_20_m_s2": [rows_v[i12]["steady_lat_accel_m_s2"],

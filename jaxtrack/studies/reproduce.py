@@ -21,17 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from jaxtrack.model.params import (
-    PAPER_ACTIVE_EIGENVALUES,
-    PAPER_PASSIVE_EIGENVALUES,
-    VehicleParams,
-    assumptions,
-)
+from jaxtrack.model import paper
+from jaxtrack.model.paper import ACTIVE_EIGENVALUES as PAPER_ACTIVE_EIGENVALUES
+from jaxtrack.model.paper import PASSIVE_EIGENVALUES as PAPER_PASSIVE_EIGENVALUES
+from jaxtrack.model.params import VehicleParams, assumptions
 from jaxtrack.numerics.linear import body_model, linearize, modes
 from jaxtrack.studies.guidance import (
     COLUMN_ORDERS,
-    PAPER_K_PRINTED,
-    PAPER_Q_DIAG,
     PAPER_R,
     inverse_lqr,
     lqr_gain,
@@ -44,10 +40,7 @@ MODEL_LABELS = {
     "truncated": "body model, beams locked on the rail (4 states; eqs. (5)-(6))",
 }
 #: Reading of the printed Q under the two column orders, in the state order [y, dy, phi, dphi].
-Q_READINGS = {
-    "stated": PAPER_Q_DIAG,  # diag(1, 4, 5, 1) on [y, dy, phi, dphi]
-    "positions_first": (PAPER_Q_DIAG[0], PAPER_Q_DIAG[2], PAPER_Q_DIAG[1], PAPER_Q_DIAG[3]),
-}
+Q_READINGS = {reading: paper.printed_q_diag(reading) for reading in ("stated", "positions_first")}
 #: R of the weights inferred from the printed K (only Q/R is identifiable).
 INFERRED_R = 1e-12
 
@@ -338,7 +331,9 @@ def reproduce(vehicle: VehicleParams | None = None, speed: float = 20.0, *, runs
         speed_m_s=float(speed),
         printed=dict(passive_eigenvalues=[_c(z) for z in PAPER_PASSIVE_EIGENVALUES],
                      active_eigenvalues=list(PAPER_ACTIVE_EIGENVALUES),
-                     K=PAPER_K_PRINTED.tolist(), Q_diag=list(PAPER_Q_DIAG), R=PAPER_R),
+                     K=paper.K_AS_PRINTED.tolist(),
+                     K_columns=list(paper.K_PRINTED_COLUMNS), Q_diag=list(paper.Q_DIAG_PRINTED),
+                     Q_states=list(paper.Q_PRINTED_STATES), R=PAPER_R),
         models={k: v for k, v in MODEL_LABELS.items()},
         passive=_passive(models, vehicle),
         modes={name: _mode_rows(ss, vehicle) for name, ss in models.items()},

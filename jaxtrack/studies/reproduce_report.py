@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from jaxtrack.model import paper
 from jaxtrack.studies.guidance import paper_gain
 
 
@@ -86,7 +87,8 @@ def render_markdown(rep: dict[str, Any], figures: dict[str, str] | None = None) 
                                    for r in t["rows"]),
                          f"{t['trace']:.1f}" if name != "full" else "(20 states)"])
     L += _table(["columns", "model", "stable", "max Re [1/s]",
-                 "model eigenvalue paired with -674.81, -131.66, -0.47, -6.42 (rel. error)",
+                 "model eigenvalue paired with "
+                 + ", ".join(f"{z:g}" for z in paper.ACTIVE_EIGENVALUES) + " (rel. error)",
                  "trace(A - BK)"], rows)
     L += [f"In the full model, {rep['printed_gain']['positions_first']['full']['n_unmoved']} "
           "modes that the feedback cannot move (beam yaw, and beam-lateral motions that exert "

@@ -9,6 +9,7 @@ and turns a failed run into a :class:`SimulationError` that says what failed, wh
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import equinox as eqx
@@ -16,7 +17,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, Loads, Model
+from jaxtrack.model import checks
+from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, Loads, Model, contact_loss_speed
 from jaxtrack.numerics.rollout import (
     SOLVERS,
     SolverSettings,
@@ -83,19 +85,43 @@ class Trajectory(eqx.Module):
         return summarize(self, steady_fraction)
 
 
-def main_curve_direction(track) -> int:
+def track_profile(track, num: int = 2001) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(s, curvature, cant)`` of ``track`` at ``num`` stations along its length ([m], [1/m],
+    [rad]), for the checks made before a run."""
+    s = np.linspace(0.0, float(track.length), num)
+    ti = jax.vmap(track.inputs)(jnp.asarray(s))
+    return s, np.asarray(ti.curvature), np.asarray(ti.cant)
+
+
+def main_curve_direction(track, profile=None) -> int:
     """+1 if the largest curvature of ``track`` is a left curve, -1 if right (+1 if straight)."""
-    s = np.linspace(0.0, float(track.length), 2001)
-    k = np.asarray(jax.vmap(track.curvature)(jnp.asarray(s)))
+    _, k, _ = profile or track_profile(track)
     i = int(np.argmax(np.abs(k)))
     return -1 if k[i] < 0 else 1
 
 
+def warn_contact_loss(func: str, vehicle, track, speeds, profile=None) -> float:
+    """Warn if any of ``speeds`` [m/s] exceeds the quasi-static contact-loss speed of the
+    track's sharpest curve (:func:`jaxtrack.model.dynamics.contact_loss_speed`, the smallest
+    over the track's stations); returns that speed [m/s] (``inf`` on straight track)."""
+    s, k, th = profile or track_profile(track)
+    v_loss = contact_loss_speed(vehicle, k, th)
+    i = int(np.argmin(v_loss))
+    v_max = float(np.max(np.asarray(speeds, dtype=float)))
+    if v_max > v_loss[i]:
+        warnings.warn(
+            f"{func}: speed {v_max:g} m/s is above {v_loss[i]:.2f} m/s, the quasi-static "
+            f"estimate of the speed at which the inner guiding tires lose contact on the "
+            f"sharpest curve (R = {1 / abs(k[i]):.6g} m, cant {math.degrees(abs(th[i])):.2f} deg "
+            f"at s = {s[i]:.1f} m; F_p = {float(vehicle.F_p):g} N carries m_b |a| / 4): beyond "
+            "it the results depend on the smoothed contact law (contact_width) and the stops",
+            stacklevel=3)
+    return float(v_loss[i])
+
+
 def _check_speed(speed) -> float:
-    try:
-        v = float(speed)
-    except Exception:
-        raise ValueError(f"speed must be a number in m/s, got {speed!r}") from None
+    checks.speed("simulate", speed)
+    v = float(speed)
     if not (v > 0 and math.isfinite(v)):
         raise ValueError(f"speed = {v} m/s must be positive and finite")
     return v
@@ -121,11 +147,23 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
         A :class:`Trajectory`.
 
     Raises:
+        TypeError: an argument of the wrong type, or arguments in the wrong order (named,
+            with the type expected).
         ValueError: bad arguments (named, with their unit).
+
+    Warns:
+        UserWarning: ``speed`` is above the quasi-static contact-loss estimate of the track's
+            sharpest curve (:func:`warn_contact_loss`).
         SimulationError: the solver failed or the state became non-finite; the message says
             what failed and at what time and station.
     """
+    checks.vehicle("simulate", vehicle)
+    checks.track("simulate", track)
     v = _check_speed(speed)
+    checks.controller("simulate", controller)
+    if settings is not None and not isinstance(settings, SolverSettings):
+        raise TypeError(f"simulate: settings must be a jaxtrack.SolverSettings or None, got "
+                        f"{type(settings).__name__}")
     settings = settings or SolverSettings()
     if t1 is None:
         t1 = (float(track.length) - s0) / v
@@ -149,10 +187,12 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
                if j < N_STATES]
         if bad or not np.all(np.isfinite(np.asarray(y0))):
             raise ValueError(f"y0 has non-finite entries {bad} (m, m/s, rad, rad/s)")
+    profile = track_profile(track)
+    warn_contact_loss("simulate", vehicle, track, v, profile)
     r, how = rollout_to_tolerance(model, jnp.asarray(t1, float), n_save, settings, y0=y0)
     _raise_on_failure(r, v, s0, how)
     L, a = r.observed
-    return Trajectory(r.ts, r.ys, L, a, v, main_curve_direction(track), r.num_steps,
+    return Trajectory(r.ts, r.ys, L, a, v, main_curve_direction(track, profile), r.num_steps,
                       controller is not None, how)
 
 

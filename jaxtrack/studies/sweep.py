@@ -37,6 +37,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from jaxtrack.io import unit_labels
+from jaxtrack.model import checks
 from jaxtrack.model.dynamics import Model, track_sample
 from jaxtrack.model.params import FIELDS, VehicleParams
 from jaxtrack.model.track import Track
@@ -61,7 +62,7 @@ from jaxtrack.studies.grid import (
     summary_names,
     with_values,
 )
-from jaxtrack.studies.simulate import main_curve_direction
+from jaxtrack.studies.simulate import main_curve_direction, track_profile, warn_contact_loss
 
 #: Trace counter of the compiled chunk functions (a test checks that new values do not re-trace).
 TRACES: dict[str, int] = {}
@@ -303,11 +304,20 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     are returned (the rest failed, ``info["interrupted"]`` True) with a warning.
 
     Raises:
+        TypeError: an argument of the wrong type (named, with the type expected).
         ValueError: bad grid input or bad arguments.
+
+    Warns:
+        UserWarning: the largest speed is above the quasi-static contact-loss estimate of the
+            track's sharpest curve for the base vehicle.
     """
     t_start = time.perf_counter()
     vehicle = VehicleParams.paper() if vehicle is None else vehicle
     track = Track.paper() if track is None else track
+    checks.vehicle("sweep", vehicle)
+    checks.track("sweep", track, needs_length=duration is None)
+    checks.speed("sweep", speeds, "speeds", ndim=(0, 1))
+    checks.controller("sweep", controller)
     settings = settings or SolverSettings()
     _validate(n_save, steady_fraction, duration, chunk_size, method)
     if method == "adaptive":
@@ -319,7 +329,10 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     devices = list(jax.devices() if devices is None else devices)
     n_dev, n_proc = len(devices), jax.process_count()
     mesh = Mesh(np.array(devices), ("batch",))
-    direction = main_curve_direction(track)
+    profile = track_profile(track) if hasattr(track, "length") else None
+    direction = main_curve_direction(track, profile) if profile else 1
+    if profile:
+        warn_contact_loss("sweep", vehicle, track, axes["speed"], profile)
     labels = unit_labels(direction)
     order = tuple(labels.index(u) for u in UNITS_ORDER)
     names = list(axes)
