@@ -24,9 +24,12 @@ from jaxtrack.model.track import TrackLike
 
 
 def _given(x: Any) -> str:
+    """The type of ``x``, with its value when that is short and on one line."""
+    if isinstance(x, eqx.Module | np.ndarray | jax.Array):
+        shape = getattr(x, "shape", None)
+        return type(x).__name__ + (f" of shape {tuple(shape)}" if shape is not None else "")
     text = repr(x)
-    text = text if len(text) <= 40 else text[:37] + "..."
-    return f"{type(x).__name__} {text}"
+    return type(x).__name__ + (f" {text}" if len(text) <= 40 and "\n" not in text else "")
 
 
 def _order(func: str) -> str:
