@@ -48,7 +48,7 @@ from jaxtrack import plots
 
 FIG = Path("figures")
 FIG.mkdir(exist_ok=True)
-UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS = plots.UNITS  # front inner, front outer, rear inner, rear outer
 
 
 def save(fig, name):

@@ -36,8 +36,11 @@ import os
 
 import numpy as np
 
+import jaxtrack as jt
+
 QUICK = os.environ.get("JAXTRACK_NB_QUICK", "0") == "1"
-K_G0, L_X0 = 240e3, 2.025  # the model's K_g (assumed) and the paper's l_x
+_paper = jt.VehicleParams.paper()
+K_G0, L_X0 = float(_paper.K_g), float(_paper.l_x)  # the model's K_g (assumed), the paper's l_x
 if QUICK:
     K_G = [200e3, K_G0, 1.19 * K_G0]  # N/m
     SPEEDS = [12.0, 16.0, 20.0]  # m/s

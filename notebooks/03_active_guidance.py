@@ -50,10 +50,11 @@ FIG.mkdir(exist_ok=True)
 vehicle = jt.VehicleParams.paper()
 track = jt.Track.paper()
 V = 20.0
-PRINTED_PASSIVE = np.array([-3.86 + 10.36j, -2.41 + 9.35j])
-PRINTED_ACTIVE = np.array([-674.81, -131.66, -0.47, -6.42])
-Q_PAPER = np.diag([1.0, 4.0, 5.0, 1.0])
-R_PAPER = 1e-10 * np.eye(4)
+# The paper's printed numbers (jt.paper, their one home; weights on [y_b, dy_b, phi_b, dphi_b])
+PRINTED_PASSIVE = np.array(jt.paper.PASSIVE_EIGENVALUES)
+PRINTED_ACTIVE = np.array(jt.paper.ACTIVE_EIGENVALUES)
+Q_PAPER = np.diag(jt.paper.Q_DIAG)
+R_PAPER = jt.paper.R * np.eye(4)
 
 
 def save(fig, name):
