@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -41,11 +42,10 @@ class Controller(eqx.Module):
         shape = jnp.shape(self.K)
         if len(shape) != 2 or shape[0] != 4 or shape[1] not in (4, 20):
             raise ValueError(f"Controller.K must have shape (4, 4) or (4, 20), got {shape}")
-        try:
-            K = np.asarray(self.K, dtype=float)
-            u_max, tau = float(self.u_max), float(self.tau)
-        except Exception:  # traced (inside jit/grad/vmap): checked by the caller
-            return
+        if any(isinstance(x, jax.core.Tracer) for x in (self.K, self.u_max, self.tau)):
+            return  # no values yet: checked() and valid() carry these rules into jit
+        K = np.asarray(self.K, dtype=float)
+        u_max, tau = float(self.u_max), float(self.tau)
         if not np.all(np.isfinite(K)):
             raise ValueError("Controller.K has non-finite entries (N/m, N s/m, N/rad, N s/rad)")
         if not u_max > 0:
@@ -57,6 +57,30 @@ class Controller(eqx.Module):
             raise ValueError(f"Controller.tau = {tau} s is given with lag=False, where it "
                              "would be ignored: use lag=True with a positive, finite tau [s], "
                              "or tau = 0 for no lag")
+
+    def _rules(self):
+        """(flag of a bad value, message) of each rule, on traced or concrete values."""
+        tau_ok = ((self.tau > 0) & jnp.isfinite(self.tau)) if self.lag else (self.tau == 0)
+        return [(~jnp.all(jnp.isfinite(self.K)),
+                 "Controller.K has non-finite entries (N/m, N s/m, N/rad, N s/rad)"),
+                (~(self.u_max > 0), "Controller.u_max must be positive [N] (inf: no limit)"),
+                (~tau_ok, "Controller.tau must be positive and finite with lag=True, 0 with "
+                          "lag=False [s]")]
+
+    def checked(self) -> Controller:
+        """This controller with its rules attached to the gain (``equinox.error_if``): under
+        ``jit`` a run that uses the returned controller halts with the rule's message."""
+        K = self.K
+        for bad, message in self._rules():
+            K = eqx.error_if(K, bad, message)
+        return eqx.tree_at(lambda c: c.K, self, K)
+
+    def valid(self):
+        """Whether the controller's values are valid (one flag per member under ``vmap``)."""
+        ok = jnp.asarray(True)
+        for bad, _ in self._rules():
+            ok = ok & ~bad
+        return ok
 
     def __repr__(self) -> str:
         """Gain shape and states, limit and lag with their units (a traced gain: its type)."""

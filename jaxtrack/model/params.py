@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -134,9 +135,28 @@ class VehicleParams(eqx.Module):
     g: Any = eqx.field(default=9.81, converter=_as_float)
 
     def __check_init__(self) -> None:
-        # Only concrete values can be checked here; traced values (inside jit/vmap/grad) pass.
+        # Concrete values are checked here (ValueError). A traced value (inside jit/vmap/grad)
+        # has none yet: checked() attaches the same rules to it with equinox.error_if (a single
+        # run halts), valid() gives the flags a batch path masks its bad members with.
         for name, meta in FIELDS.items():
             _check_value(name, getattr(self, name), meta)
+
+    def checked(self) -> VehicleParams:
+        """This vehicle with every field's rule attached to its value (``equinox.error_if``):
+        under ``jit`` a run that uses the returned vehicle halts with the field, the rule and
+        the unit if a value is invalid (NaN, inf, or non-positive where it must be positive).
+        Use the returned vehicle; eager values were checked on construction already."""
+        leaves = [eqx.error_if(getattr(self, n), _bad(n, getattr(self, n)), _rule(n))
+                  for n in FIELDS]
+        return eqx.tree_at(lambda p: [getattr(p, n) for n in FIELDS], self, leaves)
+
+    def valid(self):
+        """Whether every field's value is valid: a boolean scalar per vehicle (under ``vmap``
+        one flag per member), for batch paths that flag a bad member and go on."""
+        ok = jnp.asarray(True)
+        for n in FIELDS:
+            ok = ok & ~jnp.any(_bad(n, jnp.asarray(getattr(self, n))))
+        return ok
 
     def __repr__(self) -> str:
         """Every field with its value and unit, ``VehicleParams(m_b=6600 kg, ...)``; a grid of
@@ -307,25 +327,30 @@ _DEFAULTS = {f.name: f.default for f in dataclasses.fields(VehicleParams)}
 
 
 def _check_value(name: str, value: Any, meta: Field) -> None:
+    """Eager check of one field's value (a number, or every entry of an array of them)."""
+    if isinstance(value, jax.core.Tracer):
+        return  # no value yet: VehicleParams.checked() and .valid() carry the check into jit
     try:
-        v = float(value)
-    except Exception:  # traced or array-valued (a vmapped grid): checked elsewhere
-        arr = getattr(value, "shape", None)
-        if arr is None:
-            raise ValueError(f"VehicleParams.{name} must be a number in {meta.unit}, "
-                             f"got {value!r}") from None
-        try:
-            vals = [float(x) for x in jnp.ravel(value)]
-        except Exception:
-            return
-        for x in vals:
-            _check_value(name, x, meta)
-        return
-    if math.isnan(v) or math.isinf(v):
-        raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} is not finite")
-    if meta.positive and v <= 0.0:
-        raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} must be positive "
-                         f"({meta.description})")
+        vals = np.ravel(np.asarray(value, dtype=float))
+    except (TypeError, ValueError):
+        raise ValueError(f"VehicleParams.{name} must be a number in {meta.unit}, "
+                         f"got {value!r}") from None
+    for v in vals:
+        if not math.isfinite(v):
+            raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} is not finite")
+        if meta.positive and v <= 0.0:
+            raise ValueError(f"VehicleParams.{name} = {v} {meta.unit} must be positive "
+                             f"({meta.description})")
+
+
+def _rule(name: str) -> str:
+    meta = FIELDS[name]
+    return (f"VehicleParams.{name} must be {'positive and ' if meta.positive else ''}finite "
+            f"[{meta.unit}] ({meta.description})")
+
+
+def _bad(name: str, x):
+    return ~jnp.isfinite(x) | (x <= 0) if FIELDS[name].positive else ~jnp.isfinite(x)
 
 
 def default(name: str) -> float:

@@ -163,7 +163,11 @@ def _jacobians(vehicle, speed):
     return tuple(jax.jacfwd(f, argnums=i)(x0, u0, w0) for i in range(3)), f(x0, u0, w0)
 
 
-def linearize(vehicle, speed) -> StateSpace:
+INVALID = ("raise", "nan")
+_EQUILIBRIUM_TOL = 1e-9  # max |dx/dt| at rest on straight track [SI rates]
+
+
+def linearize(vehicle, speed, *, invalid: str = "raise") -> StateSpace:
     """The 20-state linear model at the straight-track equilibrium, by forward-mode AD.
 
     ``A = df/dx``, ``B = df/du`` and ``G = df/dw`` of :func:`jaxtrack.vector_field` at rest
@@ -175,30 +179,45 @@ def linearize(vehicle, speed) -> StateSpace:
     Args:
         vehicle: :class:`~jaxtrack.VehicleParams`.
         speed: forward speed v [m/s].
+        invalid: what an invalid input (a speed or vehicle value that is not finite and
+            positive, or a rest state that is not an equilibrium) does: ``"raise"`` (default;
+            ``ValueError`` in an eager call, and under ``jit`` the run halts with the same
+            message, ``equinox.error_if``) or ``"nan"`` (the matrices are NaN: a batch path
+            under ``vmap`` flags that member and goes on, as :func:`jaxtrack.care` does).
 
     Returns:
         A :class:`StateSpace` with the paper's state order.
 
     Raises:
         TypeError: ``vehicle`` is not a VehicleParams or ``speed`` not a real number.
-        ValueError: (eager calls) if the rest state is not an equilibrium of the model.
+        ValueError: (``invalid="raise"``, eager) a speed that is not positive and finite, or a
+            rest state that is not an equilibrium of the model.
     """
     checks.vehicle("linearize", vehicle)
     checks.speed("linearize", speed, ndim=(0,))
-    try:
-        v = float(speed)
-    except jax.errors.ConcretizationTypeError:
-        v = 1.0  # traced: checked by the caller
-    if not (v > 0 and np.isfinite(v)):
-        raise ValueError(f"speed = {speed} m/s must be positive and finite")
-    (A, B, G), f0 = _jacobians(vehicle, jnp.asarray(speed, dtype=float))
-    try:
-        residual = float(jnp.max(jnp.abs(f0)))
-    except jax.errors.ConcretizationTypeError:  # traced: nothing to check
-        residual = 0.0
-    if not residual < 1e-9:
-        raise ValueError(f"the rest state is not an equilibrium of the model on straight track "
-                         f"(max |dx/dt| = {residual:.3g}); cannot linearise there")
+    if invalid not in INVALID:
+        raise ValueError(f"linearize: invalid must be one of {INVALID}, got {invalid!r}")
+    speed = jnp.asarray(speed, dtype=float)
+    # Concrete values are checked here, with the value in the message (the vehicle's were on
+    # construction); traced ones carry the same checks into the compiled run.
+    concrete = not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((vehicle, speed)))
+    if invalid == "raise" and concrete:
+        if not (float(speed) > 0 and np.isfinite(float(speed))):
+            raise ValueError(f"linearize: speed = {float(speed)} m/s must be positive and finite")
+    elif invalid == "raise":
+        speed = checks.finite_positive(speed, "linearize: speed", "m/s")
+        vehicle = vehicle.checked()
+    (A, B, G), f0 = _jacobians(vehicle, speed)
+    residual = jnp.max(jnp.abs(f0))
+    message = ("linearize: the rest state is not an equilibrium of the model on straight track "
+               "(max |dx/dt| above 1e-9); cannot linearise there")
+    if invalid == "nan":
+        ok = checks.finite_positive_mask(speed) & vehicle.valid() & (residual < _EQUILIBRIUM_TOL)
+        A, B, G = (jnp.where(ok, M, jnp.nan) for M in (A, B, G))
+    elif concrete and not float(residual) < _EQUILIBRIUM_TOL:
+        raise ValueError(message.replace("above 1e-9", f"= {float(residual):.3g}"))
+    else:
+        A = eqx.error_if(A, ~(residual < _EQUILIBRIUM_TOL), message)
     return StateSpace(A, B, G)
 
 
