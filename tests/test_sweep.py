@@ -68,12 +68,17 @@ def _rel(a, b):
     ({"seg_length": [1.0]}, "per-segment array"),
     ({"speeds": [0.0, 12.0]}, r"speed = 0.0 m/s must be positive"),
     ({"speeds": [np.inf]}, r"speed = inf m/s is not finite"),
-    ({"speeds": "fast"}, r"speed = 'fast' must be numbers in m/s"),
     ({"smoothing": [-1.0]}, r"smoothing = -1.0 m must be >= 0"),
 ])
 def test_bad_grid_input_is_a_clear_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         jt.sweep(**kwargs)
+
+
+def test_speeds_of_the_wrong_type_are_a_type_error():
+    with pytest.raises(TypeError, match=r"sweep: speeds must be a real number or a 1-D array "
+                                        r"of them in m/s, got str 'fast'"):
+        jt.sweep(speeds="fast")
 
 
 @pytest.mark.slow
