@@ -10,6 +10,7 @@ generated.
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 import warnings
@@ -237,7 +238,7 @@ class VehicleParams(eqx.Module):
                               "stop being read in a later version", FutureWarning,
                               stacklevel=3)
             else:
-                hint = [k for k in FIELDS if k.split("_")[0] == key.split("_")[0]]
+                hint = difflib.get_close_matches(key, FIELDS, n=1, cutoff=0.6)
                 raise ValueError(
                     f"{source}: unknown key {key!r}"
                     + (f" (did you mean {hint[0]!r}?)" if hint else "")
