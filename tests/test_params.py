@@ -75,7 +75,8 @@ def test_old_unit_tagged_keys_still_read_with_a_warning_naming_the_new_key(tmp_p
 
 
 @pytest.mark.parametrize("text, match", [
-    ('base = "paper"\nKg = 200e3\n', r"unknown key 'Kg' \(did you mean 'K_g'\?\); known keys: m_b, J_bz"),
+    ('base = "paper"\nKg = 200e3\n',
+     r"unknown key 'Kg' \(did you mean 'K_g'\?\); known keys: m_b, J_bz"),
     ('base = "paper"\nK_gx = 200e3\n', r"unknown key 'K_gx' \(did you mean 'K_g'"),
     ('base = "paper"\nm_b = -5\n', r"m_b = -5.0 kg must be positive"),
     ('base = "paper"\nJ_bz = nan\n', r"J_bz = nan kg\*m\^2 is not finite"),
