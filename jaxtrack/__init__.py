@@ -24,11 +24,13 @@ _API = {
         "OutputDir", "read_csv", "save_figure", "summarize", "write_csv", "write_json",
         "write_text"),
     "jaxtrack.model.control": ("Controller",),
+    "jaxtrack.model": ("paper",),
     "jaxtrack.model.dynamics": (
-        "N_STATES", "STATE_NAMES", "UNIT_NAMES", "Loads", "Model", "TrackSample", "loads",
-        "outputs", "track_sample", "vector_field"),
+        "BODY_STATE_NAMES", "N_STATES", "STATE_NAMES", "UNIT_NAMES", "Loads", "Model", "TrackSample", "loads",
+        "outputs", "quasi_static_lateral_acceleration", "track_sample", "vector_field"),
     "jaxtrack.model.params": ("FIELDS", "VehicleParams", "assumptions"),
-    "jaxtrack.model.track": ("Arc", "Straight", "Track", "TrackInputs", "Transition"),
+    "jaxtrack.model.track": (
+        "Arc", "Straight", "Track", "TrackInputs", "TrackLike", "Transition"),
     "jaxtrack.numerics.linear": (
         "ConstantTrack", "Modes", "StateSpace", "body_model", "condense", "linearize", "modes",
         "truncate"),
@@ -36,7 +38,7 @@ _API = {
     "jaxtrack.numerics.rollout": ("Rollout", "rollout", "rollout_to_tolerance"),
     "jaxtrack.studies.grid": ("SweepResult",),
     "jaxtrack.studies.guidance": (
-        "PAPER_K_PRINTED", "InverseLQR", "inverse_lqr", "lqr_controller", "lqr_gain",
+        "InverseLQR", "inverse_lqr", "lqr_controller", "lqr_gain",
         "paper_controller", "paper_gain", "side_by_side"),
     "jaxtrack.studies.simulate": (
         "SimulationError", "SolverSettings", "Trajectory", "simulate", "solve"),
@@ -52,7 +54,10 @@ def __getattr__(name: str):
         module = _WHERE[name]
     except KeyError:
         raise AttributeError(f"module 'jaxtrack' has no attribute {name!r}") from None
-    value = getattr(_importlib.import_module(module), name)
+    parent = _importlib.import_module(module)
+    # A public submodule (``jt.paper``) is imported as such; any other name is an attribute.
+    value = (getattr(parent, name) if hasattr(parent, name)
+             else _importlib.import_module(f"{module}.{name}"))
     globals()[name] = value
     return value
 

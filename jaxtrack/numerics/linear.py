@@ -29,13 +29,22 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtrack.model.dynamics import N_STATES, STATE_NAMES, UNIT_NAMES, Model, vector_field
+from jaxtrack.model import checks
+from jaxtrack.model.dynamics import (
+    BODY_STATE_NAMES,
+    N_STATES,
+    STATE_NAMES,
+    UNIT_NAMES,
+    Model,
+    vector_field,
+)
 from jaxtrack.model.track import TrackInputs
 
-BODY_STATE_NAMES = ("y_b", "dy_b", "phi_b", "dphi_b")
 INPUT_NAMES = tuple(f"u_{n}_N" for n in UNIT_NAMES)
 DISTURBANCE_NAMES = ("curvature_1_m", "cant_rad")
 MODE_KINDS = ("body lateral", "body yaw", "beam lateral", "beam yaw")
+#: |Im lambda| <= REAL_TOL |lambda| counts as a real eigenvalue (rounding of a repeated root).
+REAL_TOL = 1e-9
 
 
 class ConstantTrack(eqx.Module):
@@ -154,7 +163,11 @@ def _jacobians(vehicle, speed):
     return tuple(jax.jacfwd(f, argnums=i)(x0, u0, w0) for i in range(3)), f(x0, u0, w0)
 
 
-def linearize(vehicle, speed) -> StateSpace:
+INVALID = ("raise", "nan")
+_EQUILIBRIUM_TOL = 1e-9  # max |dx/dt| at rest on straight track [SI rates]
+
+
+def linearize(vehicle, speed, *, invalid: str = "raise") -> StateSpace:
     """The 20-state linear model at the straight-track equilibrium, by forward-mode AD.
 
     ``A = df/dx``, ``B = df/du`` and ``G = df/dw`` of :func:`jaxtrack.vector_field` at rest
@@ -166,27 +179,45 @@ def linearize(vehicle, speed) -> StateSpace:
     Args:
         vehicle: :class:`~jaxtrack.VehicleParams`.
         speed: forward speed v [m/s].
+        invalid: what an invalid input (a speed or vehicle value that is not finite and
+            positive, or a rest state that is not an equilibrium) does: ``"raise"`` (default;
+            ``ValueError`` in an eager call, and under ``jit`` the run halts with the same
+            message, ``equinox.error_if``) or ``"nan"`` (the matrices are NaN: a batch path
+            under ``vmap`` flags that member and goes on, as :func:`jaxtrack.care` does).
 
     Returns:
         A :class:`StateSpace` with the paper's state order.
 
     Raises:
-        ValueError: (eager calls) if the rest state is not an equilibrium of the model.
+        TypeError: ``vehicle`` is not a VehicleParams or ``speed`` not a real number.
+        ValueError: (``invalid="raise"``, eager) a speed that is not positive and finite, or a
+            rest state that is not an equilibrium of the model.
     """
-    try:
-        v = float(speed)
-    except (TypeError, jax.errors.ConcretizationTypeError):
-        v = 1.0  # traced: checked by the caller
-    if not (v > 0 and np.isfinite(v)):
-        raise ValueError(f"speed = {speed} m/s must be positive and finite")
-    (A, B, G), f0 = _jacobians(vehicle, jnp.asarray(speed, dtype=float))
-    try:
-        residual = float(jnp.max(jnp.abs(f0)))
-    except jax.errors.ConcretizationTypeError:  # traced: nothing to check
-        residual = 0.0
-    if not residual < 1e-9:
-        raise ValueError(f"the rest state is not an equilibrium of the model on straight track "
-                         f"(max |dx/dt| = {residual:.3g}); cannot linearise there")
+    checks.vehicle("linearize", vehicle)
+    checks.speed("linearize", speed, ndim=(0,))
+    if invalid not in INVALID:
+        raise ValueError(f"linearize: invalid must be one of {INVALID}, got {invalid!r}")
+    speed = jnp.asarray(speed, dtype=float)
+    # Concrete values are checked here, with the value in the message (the vehicle's were on
+    # construction); traced ones carry the same checks into the compiled run.
+    concrete = not any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves((vehicle, speed)))
+    if invalid == "raise" and concrete:
+        if not (float(speed) > 0 and np.isfinite(float(speed))):
+            raise ValueError(f"linearize: speed = {float(speed)} m/s must be positive and finite")
+    elif invalid == "raise":
+        speed = checks.finite_positive(speed, "linearize: speed", "m/s")
+        vehicle = vehicle.checked()
+    (A, B, G), f0 = _jacobians(vehicle, speed)
+    residual = jnp.max(jnp.abs(f0))
+    message = ("linearize: the rest state is not an equilibrium of the model on straight track "
+               "(max |dx/dt| above 1e-9); cannot linearise there")
+    if invalid == "nan":
+        ok = checks.finite_positive_mask(speed) & vehicle.valid() & (residual < _EQUILIBRIUM_TOL)
+        A, B, G = (jnp.where(ok, M, jnp.nan) for M in (A, B, G))
+    elif concrete and not float(residual) < _EQUILIBRIUM_TOL:
+        raise ValueError(message.replace("above 1e-9", f"= {float(residual):.3g}"))
+    else:
+        A = eqx.error_if(A, ~(residual < _EQUILIBRIUM_TOL), message)
     return StateSpace(A, B, G)
 
 
@@ -264,8 +295,11 @@ class Modes(NamedTuple):
         damping_ratio: ``zeta = -Re(lambda) / |lambda|`` (1 for a stable real mode; < 0 for
             an unstable mode).
         labels: ``"body lateral"``, ``"body yaw"``, ``"beam lateral"`` or ``"beam yaw"``.
-        participation: (n_modes, 4) shares of the modal displacement in those four groups.
+        participation: (n_modes, 4) shares of the modal displacement in those four groups
+            (see :func:`modes`; each row sums to 1).
         dominant_state: the position state with the largest weighted share.
+        names: distinct names: the label, numbered ``"beam yaw 3/8"`` where several modes
+            share it (in order of natural frequency).
     """
 
     eigenvalues: np.ndarray
@@ -276,14 +310,18 @@ class Modes(NamedTuple):
     labels: tuple[str, ...]
     participation: np.ndarray
     dominant_state: tuple[str, ...]
+    names: tuple[str, ...] = ()
 
     def as_rows(self) -> list[dict[str, Any]]:
         """The modes as JSON-friendly rows."""
+        names = self.names or self.labels
         return [dict(eigenvalue_real_1_s=float(lam.real), eigenvalue_imag_1_s=float(lam.imag),
-                     omega_n_rad_s=float(w), f_n_Hz=float(f), f_d_Hz=float(fd),
-                     damping_ratio=float(z), label=lab, dominant_state=dom,
+                     real=bool(lam.imag == 0), omega_n_rad_s=float(w), f_n_Hz=float(f),
+                     f_d_Hz=float(fd), damping_ratio=float(z), label=lab, name=name,
+                     dominant_state=dom,
                      participation={k: float(p) for k, p in zip(MODE_KINDS, part, strict=True)})
-                for lam, w, f, fd, z, lab, part, dom in zip(*self, strict=True)]
+                for lam, w, f, fd, z, lab, part, dom, name in zip(*self[:-1], names,
+                                                                   strict=True)]
 
 
 def _position_groups(state_names, l_x: float, l_g: float):
@@ -308,7 +346,9 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     lateral), ``l_x phi_b`` (body yaw), ``y_ei`` (beam lateral) and ``l_g phi_ei`` (beam yaw);
     each yaw angle is weighted by the lever arm that turns it into a lateral displacement
     where the body or beam meets the guidance (the guide arm at ``l_x``, the guiding tire at
-    ``l_g``), so that the groups compare in metres.
+    ``l_g``), so that the groups compare in metres. ``participation`` holds each group's share
+    of the squared modal displacement ``sum |v_i w_i|^2`` (eigenvector ``v``, lever arm
+    ``w``), not of the modal energy.
 
     Args:
         ss: a :class:`StateSpace` (full or body model, passive or :meth:`~StateSpace.
@@ -323,6 +363,9 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     if not groups:
         raise ValueError("the StateSpace has no position states to label the modes by")
     lam, vec = np.linalg.eig(np.asarray(ss.A, dtype=float))
+    # A real eigenvalue that rounding left with an imaginary part of a few ulps (a repeated
+    # root splits so) is real: printed as such, and both members of such a "pair" are kept.
+    lam = np.where(np.abs(lam.imag) <= REAL_TOL * np.abs(lam), lam.real + 0j, lam)
     keep = lam.imag >= 0 if one_per_pair else np.ones(lam.shape, bool)
     # Sort by natural frequency, ties by the imaginary part.
     order = np.lexsort((lam.imag, np.abs(lam)))
@@ -339,8 +382,14 @@ def modes(ss: StateSpace, vehicle=None, *, one_per_pair: bool = True) -> Modes:
     omega = np.abs(lam)
     zeta = np.where(omega > 0, -lam.real / np.where(omega > 0, omega, 1.0), np.nan)
     labels = tuple(MODE_KINDS[g] for g in np.argmax(part, axis=1))
+    count = {lab: labels.count(lab) for lab in labels}
+    seen: dict[str, int] = {}
+    names = []
+    for lab in labels:
+        seen[lab] = seen.get(lab, 0) + 1
+        names.append(lab if count[lab] == 1 else f"{lab} {seen[lab]}/{count[lab]}")
     return Modes(lam, omega, omega / (2 * np.pi), np.abs(lam.imag) / (2 * np.pi), zeta, labels,
-                 part, tuple(dominant))
+                 part, tuple(dominant), tuple(names))
 
 
 def body_eigenvalues(ss: StateSpace, vehicle=None):

@@ -25,9 +25,10 @@ from jaxtrack.plots.context import (
     titled,
     wrap,
 )
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 
 Columns = dict[str, np.ndarray]
-UNITS = ("front_inner", "front_outer", "rear_inner", "rear_outer")
+UNITS = CURVE_UNIT_NAMES
 STYLES = ({"color": "0.25", "lw": 1.6}, {"color": "tab:red", "lw": 1.4},
           {"color": "tab:blue", "lw": 1.4}, {"color": "tab:green", "lw": 1.4})
 DPI = 150
