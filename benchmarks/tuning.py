@@ -3,8 +3,8 @@
     python benchmarks/tuning.py            # the 80 m curve entry, 201 samples, 10 repeats
     python benchmarks/tuning.py --quick    # 3 repeats
 
-Cases (each a compiled ``jax.jit`` of the tuning objective over a (4, 4) gain and K_g, 19
-parameters, with the objective's rollouts at ``tuning.TUNING_SETTINGS``: jaxtrack's exponential
+Cases (each a compiled ``jax.jit`` of the tuning objective over a (4, 4) gain and K_g (16 +
+18 parameters: every tunable field is in the vector, the unvaried ones masked), with the objective's rollouts at ``tuning.TUNING_SETTINGS``: jaxtrack's exponential
 integrator through ``jaxtrack.rollout``, its substeps fixed by ``tuning.objectives
 .tuning_settings``):
 
@@ -13,12 +13,12 @@ integrator through ``jaxtrack.rollout``, its substeps fixed by ``tuning.objectiv
 
 For each:
 
-* ``forward``: the objective value alone (``tuning.tune.objective_value``);
-* ``gradient``: the tuning step (``tuning.tune.value_and_grad``: value, reverse-mode gradient
+* ``forward``: the objective value alone (``tuning.optimize.objective_value``);
+* ``gradient``: the tuning step (``tuning.optimize.value_and_grad``: value, reverse-mode gradient
   through the rollout's ``lax.scan``, the sanitising, per-speed costs);
 * ``jvp``: one forward-mode directional derivative (``jax.jvp`` of the objective value);
 * ``gradient_forward_mode``: the whole gradient in forward mode (``jax.jacfwd`` of the
-  objective value: 19 tangents at once).
+  objective value: one tangent per parameter, masked ones included).
 
 Measured: compile time (``jit(...).lower(z).compile()``); run time as the minimum of the repeats
 after one warm-up call (the machine is shared with other runs, so the minimum is the least
@@ -33,7 +33,6 @@ temporary file, then ``os.replace``).
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
 import platform
@@ -56,8 +55,8 @@ import numpy as np  # noqa: E402
 import jaxtrack as jt  # noqa: E402
 import tuning  # noqa: E402
 from jaxtrack.cli.tune import short_track  # noqa: E402
+from tuning import optimize as tu  # noqa: E402
 
-tu = importlib.import_module("tuning.tune")
 OUT = Path(__file__).with_name("results") / "tuning.json"
 SPEED_SETS = {"single": (20.0,), "speed_set": (12.0, 14.0, 16.0, 18.0, 20.0)}
 CASES = ("forward", "gradient", "jvp", "gradient_forward_mode")
@@ -171,7 +170,7 @@ def main(argv=None) -> int:
                 + (f" --n-save {args.n_save}" if args.n_save != 201 else ""),
                 track="80 m: straight 10 m, cubic parabola 30 m, arc 40 m (R 720 m, 90 mm)",
                 n_save=args.n_save, solver=s.solver, guide_force_tol_N=s.guide_force_tol,
-                max_step_s=tuning.objectives.MAX_STEP, parameters=19, repeats=repeats,
+                max_step_s=tuning.objectives.MAX_STEP, parameters=16 + len(tuning.tunable_fields()), repeats=repeats,
                 machine=dict(platform=platform.platform(), processor=platform.machine(),
                              cpu_count=os.cpu_count(), load_average_before=load_before,
                              load_average_after=os.getloadavg()),

@@ -177,7 +177,7 @@ for name, obj in objectives.items():
     results[name] = tuning.tune(obj, vary=("K", "K_g"), K0="lqr", steps=STEPS,
                                 learning_rate=0.1, log_every=max(1, STEPS // 4), log=sys.stdout)
     print(f"{name}: {time.perf_counter() - t0:.1f} s, K_g = "
-          f"{float(results[name].design.K_g) / 1e3:.1f} kN/m")
+          f"{results[name].design.value('K_g') / 1e3:.1f} kN/m")
 
 # %%
 GF = "guide_force_front_inner_peak_N"
@@ -239,7 +239,7 @@ plt.show()
 K_lqr = np.asarray(jt.lqr_controller(vehicle, 20.0).K)
 for name, res in results.items():
     K = np.asarray(res.controller.K)
-    print(f"{name}: K_g {float(vehicle.K_g) / 1e3:.0f} -> {float(res.design.K_g) / 1e3:.1f} kN/m; "
+    print(f"{name}: K_g {float(vehicle.K_g) / 1e3:.0f} -> {res.design.value('K_g') / 1e3:.1f} kN/m; "
           f"||K - K_lqr|| / ||K_lqr|| = {np.linalg.norm(K - K_lqr) / np.linalg.norm(K_lqr):.3f}; "
           f"stable at every speed: {res.final['stable']}")
     print("  " + np.array2string(K / 1e3, precision=1, suppress_small=True, prefix="  ")

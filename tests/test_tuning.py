@@ -9,7 +9,6 @@ speeds, the 80 m track, many steps) are ``slow``.
 """
 
 import contextlib
-import importlib
 import io
 import json
 import math
@@ -26,8 +25,8 @@ import tuning
 from jaxtrack import cli
 from tuning import identify
 from tuning import objectives as ob
-
-tu = importlib.import_module("tuning.tune")  # the module (tuning.tune is the function)
+from tuning import optimize as tu
+from tuning.fields import values_of
 
 SPEEDS = (12.0, 20.0)
 N_SAVE = 101
@@ -159,7 +158,7 @@ def test_weights_and_names_are_checked():
         objective("yaw_peak", aggregate="median")
     with pytest.raises(ValueError, match="u_limit"):
         objective("yaw_peak", u_limit=-1.0)
-    with pytest.raises(ValueError, match="vary"):
+    with pytest.raises(ValueError, match="'k_g' is not a VehicleParams field.*K, m_b"):
         tu.make_problem(objective("yaw_peak"), VEH, vary=("K", "k_g"))
     with pytest.raises(ValueError, match="outside its bounds"):
         tu.make_problem(objective("yaw_peak"), VEH, vary=("K_g",), bounds={"K_g": (1e3, 1e4)})
@@ -209,8 +208,10 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
     assert bool(np.all(sc.rollout.ok))
     assert float(sc.penalty_actuator.max()) > 0  # the actuator penalty is active
     dK = np.random.default_rng(0).normal(size=(4, 4))
-    dirs = {"K": dict(K=jnp.asarray(dK / np.linalg.norm(dK)), phys=jnp.zeros(3)),
-            "K_g": dict(K=jnp.zeros((4, 4)), phys=jnp.array([1.0, 0.0, 0.0]))}
+    n_phys = len(tuning.tunable_fields())
+    e_Kg = jnp.zeros(n_phys).at[tuning.tunable_fields().index("K_g")].set(1.0)
+    dirs = {"K": dict(K=jnp.asarray(dK / np.linalg.norm(dK)), phys=jnp.zeros(n_phys)),
+            "K_g": dict(K=jnp.zeros((4, 4)), phys=e_Kg)}
     h = 1e-4
     fwd = jax.jit(lambda z, dz: jax.jvp(
         lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,)))
@@ -227,9 +228,9 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
         assert float(primal) == pytest.approx(float(value), rel=1e-9)
         assert float(tangent) == pytest.approx(rev, rel=1e-6), name
     # the chain rule through K_g's sigmoid bounds: d/dK_g = d/dz / (dK_g/dz)
-    lo, hi = tu.DEFAULT_BOUNDS["K_g"]
+    lo, hi = jt.FIELDS["K_g"].bounds
     s = (float(VEH.K_g) - lo) / (hi - lo)
-    dJ_dKg = float(grad["phys"][0]) / ((hi - lo) * s * (1 - s))
+    dJ_dKg = float(jnp.vdot(grad["phys"], e_Kg)) / ((hi - lo) * s * (1 - s))
     assert math.isfinite(dJ_dKg) and dJ_dKg != 0
 
 
@@ -310,15 +311,17 @@ def test_tuning_K_g_alone_reproduces_figure4_and_finds_an_interior_optimum():
     # any optax optimiser: Adam with less momentum settles a 1-D problem in few steps
     adam = optax.adam(optax.cosine_decay_schedule(0.3, 10, alpha=0.1), b1=0.5)
     res = tuning.tune(obj, vary="K_g", K0="zero", steps=10, optimizer=adam, log_every=0)
-    K_g = float(res.design.K_g)
+    K_g = res.design.value("K_g")
     assert 300e3 < K_g < 600e3  # moved from 240 kN/m (measured: ~405 kN/m)
-    assert float(res.design.C_g) == float(VEH.C_g)  # not varied: exactly unchanged
+    assert float(res.vehicle.K_g) == K_g
+    assert float(res.vehicle.C_g) == float(VEH.C_g)  # not varied: exactly unchanged
     problem, _ = tu.make_problem(res.objective, VEH, vary=("K_g",))
+    i = tuning.tunable_fields().index("K_g")
     at = lambda k: tu.value_and_grad(problem.param.encode(
-        tu.Design(jnp.zeros((4, 4)), k, VEH.C_g, VEH.F_p)), problem)
+        tu.Design(jnp.zeros((4, 4)), values_of(VEH.replace(K_g=k)))), problem)
     J = {f: at(f * K_g) for f in (0.9, 1.0, 1.1)}
     assert float(J[0.9][0]) > float(J[1.0][0]) < float(J[1.1][0])
-    assert abs(float(J[1.0][1]["phys"][0])) < 0.3 * abs(float(J[0.9][1]["phys"][0]))
+    assert abs(float(J[1.0][1]["phys"][i])) < 0.3 * abs(float(J[0.9][1]["phys"][i]))
     # trade-off at 20 m/s (the paper's speed): stiffer -> less yaw rate, more guide force
     m = lambda f, name: float(J[f][2].rollout.exact[1, ob.INDEX[name]])
     for name in ("yaw_rate_peak_rad_s", "yaw_rate_rms_rad_s", "yaw_peak_rad"):
@@ -420,7 +423,9 @@ def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
     obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1", u_limit=900.0)
     problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
     _, grad, _ = tu.value_and_grad(z, problem)
-    dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=jnp.array([1.0, 0.0, 0.0]))
+    dz = dict(K=jnp.ones((4, 4)) / 4.0,
+              phys=jnp.zeros(len(tuning.tunable_fields())).at[
+                  tuning.tunable_fields().index("K_g")].set(1.0))
     _, tangent = jax.jvp(lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,))
     rev = sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
                                              jax.tree_util.tree_leaves(dz), strict=True))
@@ -429,7 +434,7 @@ def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
 
 @pytest.mark.slow
 def test_lbfgs_and_full_state_feedback_tune():
-    """optax L-BFGS (its line search differentiates tuning.tune.loss), and a (4, 20) gain on
+    """optax L-BFGS (its line search differentiates tuning.optimize.loss), and a (4, 20) gain on
     all plant states together with K_g."""
     obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
     res = tuning.tune(obj, vary="K", steps=3, optimizer="lbfgs", log_every=0)
@@ -438,4 +443,4 @@ def test_lbfgs_and_full_state_feedback_tune():
     res = tuning.tune(obj, vary="K,K_g", feedback="full", steps=3, log_every=0)
     assert np.shape(res.design.K) == (4, 20)
     assert res.final["objective"] < res.initial["objective"] and res.final["stable"]
-    assert float(res.design.K_g) != float(VEH.K_g)
+    assert res.design.value("K_g") != float(VEH.K_g)

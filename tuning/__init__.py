@@ -2,14 +2,17 @@
 
 * :mod:`tuning.objectives`: rollout costs (peaks with soft-max surrogates, RMS values, the LQR
   cost), weighted sums, robust versions over a set of speeds, constraint penalties.
-* :mod:`tuning.tune`: the optax loop over the gain and the guide springs (:func:`tune`).
+* :mod:`tuning.fields`: which :class:`jaxtrack.VehicleParams` fields may be varied, chosen by
+  name (the physical ones of :data:`jaxtrack.FIELDS`), and their bounded parametrisation.
+* :mod:`tuning.optimize`: the optax loop over the gain and any physical fields (:func:`tune`).
 * :mod:`tuning.identify`: the unpublished K_g, C_g from the printed eigenvalues, and the
   weights Q, R behind the printed gain (:func:`identify_all`, :func:`identified_vehicle`).
 
-jaxtrack never imports this package. ``tuning.tune`` is the function; the module of the same
-name is reached with ``from tuning.tune import ...`` (or ``importlib.import_module``).
+jaxtrack never imports this package (its ``tune`` command imports it inside the command).
 """
 
+from .fields import check_fields as check_fields
+from .fields import tunable_fields as tunable_fields
 from .identify import identified_vehicle as identified_vehicle
 from .identify import identified_weights as identified_weights
 from .identify import identify_all as identify_all
@@ -18,6 +21,6 @@ from .objectives import METRICS as METRICS
 from .objectives import TUNING_SETTINGS as TUNING_SETTINGS
 from .objectives import Objective as Objective
 from .objectives import evaluate as evaluate
-from .tune import TuneResult as TuneResult
-from .tune import load_result as load_result
-from .tune import tune as tune
+from .optimize import TuneResult as TuneResult
+from .optimize import load_result as load_result
+from .optimize import tune as tune

@@ -28,7 +28,7 @@ and speeds are array leaves, so one compiled function serves every objective of 
 A rollout that fails (``Rollout.ok`` false: a non-finite state, a step stiffer than the
 exponential integrator's squaring budget, an adaptive solver's failure) is data, not an
 exception: its states and loads are replaced by zeros before anything is computed from them,
-its cost by :data:`FAIL_COST`, and the caller (:mod:`tuning.tune`) zeroes its gradient.
+its cost by :data:`FAIL_COST`, and the caller (:mod:`tuning.optimize`) zeroes its gradient.
 
 Integration: :data:`TUNING_SETTINGS` (jaxtrack's exponential integrator on a fixed grid; see
 :func:`tuning_settings` for its step). It is a ``lax.scan``, so reverse mode (``jax.grad``) and
@@ -502,7 +502,7 @@ def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None) -
 
     Failed rollouts (``rollout.ok`` false) cost :data:`FAIL_COST`; the cost is then a
     constant, but a gradient taken through the failed solve may still be non-finite and must
-    be discarded by the caller (see :func:`tuning.tune.value_and_grad`).
+    be discarded by the caller (see :func:`tuning.optimize.value_and_grad`).
     """
     o = objective
     r = _rollout(o, vehicle, controller, speed, adjoint)

@@ -19,7 +19,16 @@ import jax.numpy as jnp
 
 
 class Field(NamedTuple):
-    """Metadata of one vehicle parameter."""
+    """Metadata of one vehicle parameter.
+
+    ``tunable`` says whether the field is a physical design parameter, which tuning and
+    identification may vary by name (``tuning.optimize.tune(vary=("K", "m_e", ...))``), or a
+    numerical one (the smoothing widths of the contact and the stop, and g, a constant of
+    nature): those are never varied, or an optimiser would tune the numerics. ``bounds`` is the
+    default search interval of a tunable field, in its ``unit``: physically sensible values
+    for a vehicle of this kind (roughly a factor 2-5 either side of the paper's value,
+    narrower where geometry limits it), which a tuning run may override.
+    """
 
     symbol: str
     unit: str
@@ -27,48 +36,62 @@ class Field(NamedTuple):
     source: str
     assumed: bool
     positive: bool = True  # must be > 0 (masses, inertias, stiffnesses, lengths)
+    tunable: bool = True  # a physical design parameter (False: numerical, never varied)
+    bounds: tuple[float, float] | None = None  # default tuning interval [unit] (tunable only)
 
 
 PAPER = "paper, appendix A"
 
 # The single source of truth for names, units, defaults' sources and assumptions.
 FIELDS: dict[str, Field] = {
-    "m_b": Field("m_b", "kg", "mass of the vehicle body", PAPER, False),
-    "J_bz": Field("J_bz", "kg*m^2", "yaw inertia of the vehicle body", PAPER, False),
-    "m_e": Field("m_e", "kg", "mass of one balance beam", PAPER, False),
-    "J_ez": Field("J_ez", "kg*m^2", "yaw inertia of one balance beam", PAPER, False),
-    "K_gw": Field("K_gw", "N/m", "radial stiffness of one guiding tire", PAPER, False),
-    "C_gw": Field("C_gw", "N*s/m", "radial damping of one guiding tire", PAPER, False),
+    "m_b": Field("m_b", "kg", "mass of the vehicle body", PAPER, False,
+                 bounds=(3000.0, 15000.0)),
+    "J_bz": Field("J_bz", "kg*m^2", "yaw inertia of the vehicle body", PAPER, False,
+                  bounds=(10e3, 100e3)),
+    "m_e": Field("m_e", "kg", "mass of one balance beam", PAPER, False, bounds=(5.0, 100.0)),
+    "J_ez": Field("J_ez", "kg*m^2", "yaw inertia of one balance beam", PAPER, False,
+                  bounds=(0.5, 10.0)),
+    "K_gw": Field("K_gw", "N/m", "radial stiffness of one guiding tire", PAPER, False,
+                  bounds=(100e3, 1e6)),
+    "C_gw": Field("C_gw", "N*s/m", "radial damping of one guiding tire", PAPER, False,
+                  bounds=(1e3, 3e4)),
     "F_p": Field("F_p", "N", "preload of each guide spring", "paper, section 3 and appendix A",
-                 False),
-    "h_c": Field("h_c", "m", "height of the body C.G. above the running surface", PAPER, False),
-    "K_alpha": Field("K_alpha", "N/rad", "cornering stiffness of one running tire", PAPER, False),
+                 False, bounds=(500.0, 1e4)),
+    "h_c": Field("h_c", "m", "height of the body C.G. above the running surface", PAPER, False,
+                 bounds=(0.3, 1.5)),
+    "K_alpha": Field("K_alpha", "N/rad", "cornering stiffness of one running tire", PAPER, False,
+                     bounds=(10e3, 150e3)),
     "K_alpha_p": Field("K_alpha'", "N*m/rad", "self-aligning stiffness of one running tire",
-                       PAPER, False),
+                       PAPER, False, bounds=(10e3, 100e3)),
     "l_g": Field("l_g", "m", "half distance between the two guiding tires of a beam", PAPER,
-                 False),
+                 False, bounds=(0.2, 0.8)),
     "l_e": Field("l_e", "m", "lateral distance between balance-beam C.G. and revolute shaft",
-                 PAPER, False),
+                 PAPER, False, bounds=(0.01, 0.2)),
     "l_x": Field("l_x", "m", "half longitudinal distance between the front and rear guide arms",
-                 PAPER, False),
+                 PAPER, False, bounds=(1.0, 4.0)),
     "K_g": Field("K_g", "N/m", "stiffness of one guide spring (linear range)",
                  "ASSUMPTION: not given; chosen so the passive body modes lie near the printed "
-                 "eigenvalues (docs/model.md, 'Assumed parameters')", True),
+                 "eigenvalues (docs/model.md, 'Assumed parameters')", True, bounds=(50e3, 1e6)),
     "C_g": Field("C_g", "N*s/m", "damping of one guide spring unit",
-                 "ASSUMPTION: not given; chosen with K_g (docs/model.md)", True),
+                 "ASSUMPTION: not given; chosen with K_g (docs/model.md)", True,
+                 bounds=(1e3, 1e5)),
     "u_stop": Field("u_stop", "m", "guide-spring travel from the preloaded position to the stop",
-                    "ASSUMPTION: piecewise-linear characteristic not given; 15 mm", True),
+                    "ASSUMPTION: piecewise-linear characteristic not given; 15 mm", True,
+                    bounds=(0.005, 0.05)),
     "K_stop": Field("K_stop", "N/m", "guide-spring stiffness beyond the stop (stiffer segment)",
-                    "ASSUMPTION: 10 x K_g default value (a rubber bump stop)", True),
+                    "ASSUMPTION: 10 x K_g default value (a rubber bump stop)", True,
+                    bounds=(0.5e6, 2e7)),
     "l_r": Field("l_r", "m", "half longitudinal distance between front and rear running tires",
-                 "ASSUMPTION: eq. (4) places the running tires at +-l_x; 2.025 m", True),
+                 "ASSUMPTION: eq. (4) places the running tires at +-l_x; 2.025 m", True,
+                 bounds=(1.0, 4.0)),
     "contact_width": Field("contact_width", "N",
                            "force scale of the smoothed unilateral guiding-tire contact law",
                            "ASSUMPTION: numerical; 5 N (0.3 % of the preloaded tire force)",
-                           True),
+                           True, tunable=False),
     "stop_width": Field("stop_width", "m", "travel over which the guide-spring stop is rounded",
-                        "ASSUMPTION: numerical; 0.5 mm", True),
-    "g": Field("g", "m/s^2", "gravitational acceleration", "standard value 9.81", False),
+                        "ASSUMPTION: numerical; 0.5 mm", True, tunable=False),
+    "g": Field("g", "m/s^2", "gravitational acceleration", "standard value 9.81", False,
+               tunable=False),
 }
 
 # Printed passive body eigenvalues and active data (section 4), used by the reproduction report.

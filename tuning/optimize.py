@@ -1,22 +1,26 @@
-"""Gradient-based tuning of the guidance: any optax optimiser over the gain and the guide springs.
+"""Gradient-based tuning of the guidance: any optax optimiser over the gain and the vehicle.
 
-Decision variables (any subset, :data:`VARIABLES`):
+Decision variables (``vary``: ``"K"`` and/or any physical :class:`jaxtrack.VehicleParams`
+field by name, :func:`tuning.fields.tunable_fields`):
 
 * ``K``: the feedback gain, (4, 4) on the body states or (4, 20) on all plant states
   (``feedback="body"`` / ``"full"``), started from the LQR gain of the printed weights at the
   design speed, from zero, from the paper's printed gain, or from a given matrix. It is
   optimised as ``K = K_0 + z * c``, ``c`` the column RMS of the LQR gain (N/m, N s/m, N/rad,
   N s/rad), so that one unit of ``z`` is the LQR's own size in every column.
-* ``K_g``, ``C_g``, ``F_p``: the guide-spring stiffness [N/m], damping [N s/m] and preload [N],
-  kept inside their bounds by ``x = lo + (hi - lo) sigmoid(z)`` (:data:`DEFAULT_BOUNDS`).
+* any physical field (``K_g``, ``C_g``, ``F_p``, ``m_e``, ``K_alpha``, ...), in its unit from
+  :data:`jaxtrack.FIELDS`, kept inside its bounds (``Field.bounds``, or ``bounds=``) by
+  ``x = lo + (hi - lo) sigmoid(z)`` (:class:`tuning.fields.FieldMap`). A numerical field
+  (``contact_width``, ``stop_width``) or ``g`` is refused by name.
 
-The unvaried variables stay in the parameter vector with a zero mask, so every choice of
-``vary`` shares one compiled function. Each step evaluates every speed of the objective in one
-vmapped ``value_and_grad``; a speed whose solve failed costs ``FAIL_COST`` and its gradient is
-discarded (a failed solve can leave NaN in its gradient however its cost is masked), so one bad
-candidate cannot end a run; ``on_failure="revert"`` additionally returns to the best point so
-far when any speed failed. The result is the best point (lowest objective with every speed
-successful), its exact report, and the history of every step.
+Every tunable field stays in the parameter vector, the unvaried ones with a zero mask, so every
+choice of ``vary`` shares one compiled function (reverse mode costs the same whatever the mask;
+forward mode would pay one tangent per tunable field). Each step evaluates every speed of the
+objective in one vmapped ``value_and_grad``; a speed whose solve failed costs ``FAIL_COST``
+and its gradient is discarded (a failed solve can leave NaN in its gradient however its cost is
+masked), so one bad candidate cannot end a run; ``on_failure="revert"`` additionally returns to
+the best point so far when any speed failed. The result is the best point (lowest objective
+with every speed successful), its exact report, and the history of every step.
 """
 
 from __future__ import annotations
@@ -37,36 +41,41 @@ import optax
 
 import jaxtrack as jt
 
+from .fields import FieldMap, check_fields, tunable_fields, values_of, with_values
 from .objectives import FAIL_COST, Objective, aggregate_costs, report, speed_cost
 
-VARIABLES = ("K", "K_g", "C_g", "F_p")
-PHYSICAL = ("K_g", "C_g", "F_p")
-UNITS = {"K_g": "N/m", "C_g": "N*s/m", "F_p": "N"}
-#: Bounds of the guide-spring variables: stiffness [N/m], damping [N s/m], preload [N].
-DEFAULT_BOUNDS = {"K_g": (50e3, 1e6), "C_g": (1e3, 1e5), "F_p": (500.0, 1e4)}
 K_STARTS = ("lqr", "zero", "paper")
 FEEDBACKS = ("body", "full")
 
 
 class Design(eqx.Module):
-    """Values of the decision variables: gain ``K`` [N per state unit] and spring parameters."""
+    """Values of the decision variables: gain ``K`` [N per state unit] and the vehicle fields.
+
+    Attributes:
+        K: the gain, (4, 4) or (4, 20).
+        phys: the value of every tunable field (:func:`tuning.fields.tunable_fields` order,
+            each in its unit), the unvaried ones at the base vehicle's value.
+    """
 
     K: Any
-    K_g: Any
-    C_g: Any
-    F_p: Any
+    phys: Any
 
     def vehicle(self, base):
-        """``base`` (:class:`jaxtrack.VehicleParams`) with this design's spring parameters."""
-        return base.replace(K_g=self.K_g, C_g=self.C_g, F_p=self.F_p)
+        """``base`` (:class:`jaxtrack.VehicleParams`) with this design's field values."""
+        return with_values(base, self.phys)
 
     def controller(self, template):
         """A :class:`jaxtrack.Controller` with this gain and ``template``'s limit and lag."""
         return jt.Controller(self.K, u_max=template.u_max, tau=template.tau, lag=template.lag)
 
-    def as_dict(self) -> dict[str, Any]:
-        return dict(K=np.asarray(self.K).tolist(), K_g=float(self.K_g), C_g=float(self.C_g),
-                    F_p=float(self.F_p))
+    def value(self, name: str) -> float:
+        """The value of one tunable field [its unit]."""
+        return float(self.phys[tunable_fields().index(check_fields((name,))[0])])
+
+    def as_dict(self, vary=()) -> dict[str, Any]:
+        """``{"K": [[...]], field: value}`` for the varied fields (JSON-friendly)."""
+        return dict(K=np.asarray(self.K).tolist(),
+                    **{n: self.value(n) for n in vary if n != "K"})
 
 
 class Parametrization(eqx.Module):
@@ -74,24 +83,16 @@ class Parametrization(eqx.Module):
 
     K_start: Any  # (4, n) [N per state unit]
     K_scale: Any  # (n,) column scales
-    lower: Any  # (3,) bounds of K_g, C_g, F_p
-    upper: Any
-    base: Any  # (3,) values of the unvaried spring parameters
     mask_K: Any  # 1.0 if K is varied
-    mask_phys: Any  # (3,) 1.0 where a spring parameter is varied
-    vary: tuple[str, ...] = eqx.field(static=True)
+    fields: FieldMap  # every tunable field, the varied ones by its mask
 
     def decode(self, z) -> Design:
         K = self.K_start + self.mask_K * z["K"] * self.K_scale
-        phys = self.lower + (self.upper - self.lower) * jax.nn.sigmoid(z["phys"])
-        phys = jnp.where(self.mask_phys > 0, phys, self.base)
-        return Design(K, phys[0], phys[1], phys[2])
+        return Design(K, self.fields.values(z["phys"]))
 
     def encode(self, d: Design):
-        phys = jnp.stack([jnp.asarray(d.K_g), jnp.asarray(d.C_g), jnp.asarray(d.F_p)])
-        frac = jnp.clip((phys - self.lower) / (self.upper - self.lower), 1e-12, 1 - 1e-12)
         return {"K": (jnp.asarray(d.K) - self.K_start) / self.K_scale,
-                "phys": jnp.log(frac) - jnp.log1p(-frac)}
+                "phys": self.fields.encode(d.phys)}
 
 
 class Problem(eqx.Module):
@@ -233,14 +234,10 @@ def _column_scale(K_lqr):
     return np.where(c > 1e-9 * c.max(), c, c.max())
 
 
-def _check_vary(vary) -> tuple[str, ...]:
-    if isinstance(vary, str):
-        vary = [v.strip() for v in vary.split(",") if v.strip()]
-    vary = tuple(vary)
-    bad = [v for v in vary if v not in VARIABLES]
-    if bad or not vary:
-        raise ValueError(f"vary = {vary}: choose one or more of {VARIABLES}")
-    return vary
+def check_vary(vary) -> tuple[str, ...]:
+    """``vary`` as a tuple: ``"K"`` and/or tunable field names (a ``ValueError`` names any
+    other and lists the allowed ones)."""
+    return check_fields(vary, extra=("K",), what="vary")
 
 
 def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale=None,
@@ -250,31 +247,15 @@ def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale
     ``K_scale`` (n,) sets the gain's column scales (default: the column RMS of ``K0``, or 1e5
     where that is zero).
     """
-    vary = _check_vary(vary)
+    vary = check_vary(vary)
     K0 = np.zeros((4, 4)) if K0 is None else np.asarray(K0, dtype=float)
     if K_scale is None:
         K_scale = _column_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
-    b = dict(DEFAULT_BOUNDS)
-    for name, lohi in (bounds or {}).items():
-        if name not in PHYSICAL:
-            raise ValueError(f"bounds: unknown variable {name!r}; bounded ones: {PHYSICAL}")
-        b[name] = tuple(float(x) for x in lohi)
-    lo = np.array([b[n][0] for n in PHYSICAL])
-    hi = np.array([b[n][1] for n in PHYSICAL])
-    base = np.array([float(getattr(vehicle, n)) for n in PHYSICAL])
-    for i, n in enumerate(PHYSICAL):
-        if not 0 < lo[i] < hi[i] < math.inf:
-            raise ValueError(f"bounds of {n} = ({lo[i]}, {hi[i]}) {UNITS[n]}: need "
-                             "0 < lower < upper < inf")
-        if n in vary and not lo[i] < base[i] < hi[i]:
-            raise ValueError(f"the starting {n} = {base[i]} {UNITS[n]} is outside its bounds "
-                             f"({lo[i]}, {hi[i]})")
+    fields = FieldMap.create(vehicle, vary, bounds=bounds)
     f = lambda x: jnp.asarray(x, dtype=float)
-    param = Parametrization(f(K0), f(K_scale), f(lo), f(hi), f(base),
-                            f(1.0 if "K" in vary else 0.0),
-                            f([1.0 if n in vary else 0.0 for n in PHYSICAL]), vary)
+    param = Parametrization(f(K0), f(K_scale), f(1.0 if "K" in vary else 0.0), fields)
     template = jt.Controller(K0, u_max=u_max, tau=tau, lag=bool(tau != 0))  # tau < 0: error
-    z0 = param.encode(Design(f(K0), *(f(x) for x in base)))
+    z0 = param.encode(Design(f(K0), f(values_of(vehicle))))
     return Problem(param, objective, vehicle, template), z0
 
 
@@ -335,7 +316,7 @@ class TuneResult:
             jt.write_csv(od / "history.csv", cols)
         jt.write_json(od / "history.json", self.history)
         jt.write_json(od / "result.json", dict(
-            design=self.design.as_dict(), controller=dict(
+            design=self.design.as_dict(self.config.get("vary", ())), controller=dict(
                 K=np.asarray(self.controller.K).tolist(), u_max=float(self.controller.u_max),
                 tau=float(self.controller.tau), lag=bool(self.controller.lag)),
             vehicle=self.vehicle.as_floats(), initial=self.initial, final=self.final,
@@ -352,9 +333,8 @@ def load_result(path: str | Path) -> TuneResult:
     except FileNotFoundError as e:
         raise ValueError(f"{path}: not a tuning result directory ({e.filename} missing)"
                          ) from None
-    d = data["design"]
-    design = Design(np.asarray(d["K"]), d["K_g"], d["C_g"], d["F_p"])
     vehicle = jt.VehicleParams.paper().replace(**data["vehicle"])
+    design = Design(np.asarray(data["design"]["K"]), values_of(vehicle))
     c = data["controller"]
     u_max = math.inf if c["u_max"] is None else c["u_max"]
     controller = jt.Controller(np.asarray(c["K"]), u_max=u_max, tau=c["tau"], lag=c["lag"])
@@ -381,9 +361,9 @@ def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dic
         K = np.asarray(design.K)
         row.update({f"K_{i}_{j}": float(K[i, j]) for i in range(K.shape[0])
                     for j in range(K.shape[1])})
-    for n in PHYSICAL:
-        if n in vary:
-            row[n] = float(getattr(design, n))
+    for n in vary:
+        if n != "K":
+            row[n] = design.value(n)
     return row
 
 
@@ -396,13 +376,15 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
 
     Args:
         objective: a :class:`tuning.Objective` (speeds, track, weights, limits).
-        vary: subset of :data:`VARIABLES` (a tuple, or ``"K,K_g"``).
+        vary: ``"K"`` and/or physical :class:`jaxtrack.VehicleParams` fields by name (a
+            tuple, or ``"K,K_g,m_e"``; :func:`tuning.fields.tunable_fields` lists them).
         vehicle: the base :class:`jaxtrack.VehicleParams` (default: the paper's).
         K0: starting gain: ``"lqr"``, ``"zero"``, ``"paper"`` or a (4, n) matrix; also the
             gain of a run that does not vary K (use ``"zero"`` for a passive run).
         feedback: ``"body"`` (K 4x4 on the body states) or ``"full"`` (4x20).
         design_speed: speed of the LQR design [m/s] (start and column scales).
-        bounds: ``{"K_g": (lo, hi), ...}`` overriding :data:`DEFAULT_BOUNDS`.
+        bounds: ``{"K_g": (lo, hi), ...}`` [each field's unit] overriding the defaults of
+            :data:`jaxtrack.FIELDS` (``Field.bounds``).
         optimizer: any optax ``GradientTransformation``, or ``"adam"`` (default:
             :func:`default_optimizer`) or ``"lbfgs"`` (``optax.lbfgs()``, whose line search
             differentiates :func:`loss`, i.e. reuses the sanitised gradient).
@@ -428,7 +410,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         raise ValueError(f"on_failure must be 'revert' or 'continue', got {on_failure!r}")
     if steps < 0:
         raise ValueError(f"steps = {steps} must be >= 0")
-    vary = _check_vary(vary)
+    vary = check_vary(vary)
     log = sys.stderr if log is None else log
     vehicle = jt.VehicleParams.paper() if vehicle is None else vehicle
     K_start, K_lqr = initial_gain(vehicle, K0, feedback=feedback, design_speed=design_speed)
@@ -472,13 +454,15 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         value, grad, sc = value_and_grad(z, problem)
     _, z_best, sc_best = best
     d = problem.param.decode(z_best)
-    design = Design(*(np.asarray(x) for x in (d.K, d.K_g, d.C_g, d.F_p)))
+    design = Design(np.asarray(d.K), np.asarray(d.phys))
     veh, ctrl = d.vehicle(vehicle), d.controller(problem.template)
     final = report(objective, veh, ctrl, sc_best)
     config = dict(vary=list(vary), steps=steps, K0=K0 if isinstance(K0, str) else "matrix",
                   feedback=feedback, design_speed_m_s=design_speed,
-                  bounds={n: list(DEFAULT_BOUNDS[n] if not bounds or n not in bounds
-                                  else bounds[n]) for n in PHYSICAL},
+                  bounds={n: [float(problem.param.fields.lower[i]),
+                                  float(problem.param.fields.upper[i])]
+                          for i, n in enumerate(tunable_fields()) if n in vary},
+                  units={n: jt.FIELDS[n].unit for n in vary if n != "K"},
                   optimizer=optimizer_name,
                   learning_rate=learning_rate, normalize=normalize,
                   u_max_N=u_max, tau_s=tau, objective=dict(
@@ -501,7 +485,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
     return result
 
 
-__all__ = ["VARIABLES", "DEFAULT_BOUNDS", "Design", "Parametrization", "Problem",
+__all__ = ["check_vary", "Design", "Parametrization", "Problem",
            "TuneResult", "tune", "load_result", "make_problem", "value_and_grad", "loss",
            "objective_value",
            "initial_gain", "default_optimizer"]
