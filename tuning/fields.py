@@ -51,8 +51,8 @@ def check_fields(names: str | Iterable[str], *, extra: tuple[str, ...] = (),
             continue
         if n in jt.FIELDS:
             f = jt.FIELDS[n]
-            reason = (f"{n!r} ({f.description}, {f.unit}) is a numerical parameter of the "
-                      "model, not a design parameter, and is never varied")
+            reason = (f"{n!r} ({f.description}, {f.unit}) is not a design parameter (a "
+                      "numerical setting of the model, or a constant) and is never varied")
         else:
             reason = f"{n!r} is not a VehicleParams field"
         raise ValueError(f"{what}: {reason}; choose from {', '.join(allowed)}")

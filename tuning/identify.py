@@ -33,6 +33,8 @@ import optax
 
 import jaxtrack as jt
 
+from .fields import FieldMap, check_fields, tunable_fields, values_of
+
 #: The printed passive body eigenvalues (section 4) [1/s], larger imaginary part first.
 PAPER_PASSIVE_EIGENVALUES = (complex(-3.86, 10.36), complex(-2.41, 9.35))
 #: The printed closed-loop eigenvalues at 20 m/s (section 4) [1/s].
@@ -131,9 +133,8 @@ def eigenvalue_mismatch(vehicle, speed=EIGEN_SPEED, model: str = "full",
 
 
 def _eig_loss(theta, data, model):
-    vehicle, speed = data
-    v = vehicle.replace(K_g=jnp.exp(theta[0]), C_g=jnp.exp(theta[1]))
-    return eigenvalue_mismatch(v, speed, model)
+    fields, vehicle, speed = data  # theta: log of every tunable field, the varied ones masked in
+    return eigenvalue_mismatch(fields.vehicle(theta, vehicle), speed, model)
 
 
 def _eig_loss_full(theta, data):
@@ -148,40 +149,49 @@ _EIG_LOSSES = {"full": _eig_loss_full, "body": _eig_loss_body}
 
 
 def identify_guide_spring(vehicle=None, *, start=None, speed: float = EIGEN_SPEED,
-                          model: str = "full", steps: int = 60, optimizer=None
-                          ) -> dict[str, Any]:
-    """Fit ``K_g`` [N/m] and ``C_g`` [N s/m] to the printed passive body eigenvalues.
+                          model: str = "full", steps: int = 60, optimizer=None,
+                          fields=("K_g", "C_g")) -> dict[str, Any]:
+    """Fit ``fields`` (default ``K_g`` [N/m] and ``C_g`` [N s/m]; any physical
+    :class:`jaxtrack.VehicleParams` fields by name, :mod:`tuning.fields`) to the printed passive
+    body eigenvalues.
 
-    Parameterised as ``(log K_g, log C_g)``; starts at ``start = (K_g, C_g)`` (default: the
-    vehicle's). Returns a JSON-friendly report: values, eigenvalues, per-eigenvalue relative
-    errors, the mismatch at the start and at the fit, and the history.
+    Parameterised by the logarithms of the fields (positive, unbounded); starts at ``start``
+    (values in the order of ``fields``; default: the vehicle's). Returns a JSON-friendly report:
+    ``values`` by field name (and ``K_g_N_per_m``, ``C_g_N_s_per_m`` when fitted), eigenvalues,
+    per-eigenvalue relative errors, the mismatch at the start and at the fit, and the history.
     """
     vehicle = jt.VehicleParams.paper() if vehicle is None else vehicle
-    start = (float(vehicle.K_g), float(vehicle.C_g)) if start is None else start
-    if not all(x > 0 for x in start):
-        raise ValueError(f"start (K_g, C_g) = {start} (N/m, N s/m) must be positive")
-
+    fields = check_fields(fields, what="fields")
+    start = tuple(float(getattr(vehicle, n)) for n in fields) if start is None else start
+    if len(start) != len(fields) or not all(x > 0 for x in start):
+        units = ", ".join(jt.FIELDS[n].unit for n in fields)
+        raise ValueError(f"start {tuple(fields)} = {start} ({units}) must be positive, one "
+                         "value per field")
     if model not in _EIG_LOSSES:
         raise ValueError(f"model must be one of {tuple(_EIG_LOSSES)}, got {model!r}")
-    f = fit(_EIG_LOSSES[model], np.log(start), (vehicle, jnp.asarray(speed, dtype=float)),
-            steps=steps, optimizer=optimizer)
-    K_g, C_g = (float(x) for x in np.exp(f.theta))
-    fitted = vehicle.replace(K_g=K_g, C_g=C_g)
-    lam0 = np.asarray(body_eigenvalues(vehicle.replace(K_g=start[0], C_g=start[1]), speed,
-                                       model))
+    started = vehicle.replace(**dict(zip(fields, start, strict=True)))
+    fmap = FieldMap.create(started, fields, transform="log")
+    f = fit(_EIG_LOSSES[model], np.log(values_of(started)),
+            (fmap, vehicle, jnp.asarray(speed, dtype=float)), steps=steps, optimizer=optimizer)
+    index = [tunable_fields().index(n) for n in fields]
+    values = {n: float(np.exp(f.theta[i])) for n, i in zip(fields, index, strict=True)}
+    fitted = vehicle.replace(**values)
+    lam0 = np.asarray(body_eigenvalues(started, speed, model))
     lam = np.asarray(body_eigenvalues(fitted, speed, model))
     target = np.asarray(PAPER_PASSIVE_EIGENVALUES)
     cplx = lambda z: [[float(x.real), float(x.imag)] for x in z]
+    legacy = {"K_g": "K_g_N_per_m", "C_g": "C_g_N_s_per_m"}  # the keys identified.json uses
     return dict(
-        K_g_N_per_m=K_g, C_g_N_s_per_m=C_g, start=dict(K_g_N_per_m=start[0],
-                                                       C_g_N_s_per_m=start[1]),
+        **{legacy[n]: values[n] for n in fields if n in legacy},
+        fields=list(fields), values=values, units={n: jt.FIELDS[n].unit for n in fields},
+        start={legacy.get(n, n): x for n, x in zip(fields, start, strict=True)},
         model=model, speed_m_s=speed, paper_eigenvalues=cplx(target),
         eigenvalues_start=cplx(lam0), eigenvalues=cplx(lam),
         relative_errors=(np.abs(lam - target) / np.abs(target)).tolist(),
         mismatch_start=f.loss_start, mismatch=f.loss,
         history=dict(loss=f.history["loss"].tolist(),
-                     K_g=np.exp(f.history["theta"][:, 0]).tolist(),
-                     C_g=np.exp(f.history["theta"][:, 1]).tolist()))
+                     **{n: np.exp(f.history["theta"][:, i]).tolist()
+                        for n, i in zip(fields, index, strict=True)}))
 
 
 # --- 2. weights from the printed gain ---------------------------------------------------------
