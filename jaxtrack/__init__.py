@@ -30,6 +30,10 @@ from jaxtrack.model.dynamics import loads as loads
 from jaxtrack.model.dynamics import outputs as outputs
 from jaxtrack.model.dynamics import track_sample as track_sample
 from jaxtrack.model.dynamics import vector_field as vector_field
+from jaxtrack.model.gain_io import gain_from_dict as gain_from_dict
+from jaxtrack.model.gain_io import gain_to_dict as gain_to_dict
+from jaxtrack.model.gain_io import gain_to_toml as gain_to_toml
+from jaxtrack.model.gain_io import read_gain as read_gain
 from jaxtrack.model.params import FIELDS as FIELDS
 from jaxtrack.model.params import VehicleParams as VehicleParams
 from jaxtrack.model.params import assumptions as assumptions

@@ -349,6 +349,129 @@ def test_cli_tune_writes_a_reloadable_result(tmp_path):
     assert "vary" in e.getvalue()
 
 
+# --- decision variables by name ---------------------------------------------------------------
+
+def test_tunable_fields_come_from_FIELDS_and_others_are_refused():
+    """Every physical field of jaxtrack.FIELDS is tunable with default bounds around its paper
+    value; numerical ones and unknown names are refused with the allowed names listed."""
+    names = tuning.tunable_fields()
+    assert set(names) == {n for n, f in jt.FIELDS.items() if f.tunable}
+    assert {"contact_width", "stop_width", "g"}.isdisjoint(names)
+    assert {"K_g", "C_g", "F_p", "m_e", "K_alpha"} <= set(names)
+    for n in names:
+        lo, hi = jt.FIELDS[n].bounds
+        assert 0 < lo < float(getattr(VEH, n)) < hi, n  # the paper's value is inside
+    assert tu.check_vary("K,m_e") == ("K", "m_e")
+    for bad, why in (("contact_width", "not a design parameter"), ("g", "never varied"),
+                     ("stiffness", "not a VehicleParams field")):
+        with pytest.raises(ValueError, match=why) as e:
+            tu.make_problem(objective("yaw_peak"), VEH, vary=("K", bad))
+        assert f"'{bad}'" in str(e.value) and "K, m_b, J_bz" in str(e.value)
+    with pytest.raises(ValueError, match="stop_width"):
+        tu.make_problem(objective("yaw_peak"), VEH, vary=("K",), bounds={"stop_width": (1, 2)})
+    with pytest.raises(ValueError, match="'g'.*never varied"):
+        identify.identify_guide_spring(fields=("K_g", "g"))
+    with pytest.raises(ValueError, match="repeated"):
+        tu.check_vary("K,K_g,K_g")
+
+
+def test_gradient_wrt_a_named_field_is_a_central_difference(grad_problem):
+    """The gradient w.r.t. m_e (chosen by name; the same compiled step as K and K_g, only the
+    mask differs) against a central difference of the objective in kg, through the bounds."""
+    problem0, _ = grad_problem
+    problem, z = tu.make_problem(problem0.objective, VEH, vary=("K", "m_e"),
+                                 K0=problem0.param.K_start)
+    _, grad, sc = tu.value_and_grad(z, problem)
+    assert bool(np.all(sc.rollout.ok))
+    i = tuning.tunable_fields().index("m_e")
+    assert np.count_nonzero(np.asarray(grad["phys"])) == 1  # the others are masked
+    lo, hi = jt.FIELDS["m_e"].bounds
+    s = (float(VEH.m_e) - lo) / (hi - lo)
+    dJ_dme = float(grad["phys"][i]) / ((hi - lo) * s * (1 - s))  # [1/kg]
+    h = 0.05  # kg (m_e = 25 kg)
+    J = lambda m: float(tu.value_and_grad(
+        dict(z, phys=problem.param.fields.encode(values_of(VEH.replace(m_e=m)))), problem)[0])
+    fd = (J(25.0 + h) - J(25.0 - h)) / (2 * h)
+    assert abs(dJ_dme) > 1e-6
+    assert fd == pytest.approx(dJ_dme, rel=1e-5)
+
+
+def test_a_field_tuned_by_name_lowers_the_objective_inside_its_bounds():
+    """K_alpha alone (passive K from LQR kept fixed), in tight bounds and with large steps that
+    push it onto a bound: the objective falls, K_alpha stays inside, nothing else moves."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
+    lo, hi = 44e3, 48e3  # N/rad, around the paper's 46e3
+    res = tuning.tune(obj, vary="K_alpha", steps=4, optimizer=optax.sgd(3.0), log_every=0,
+                      bounds={"K_alpha": (lo, hi)})
+    K_alpha = float(res.vehicle.K_alpha)
+    assert lo < K_alpha < hi and K_alpha != 46e3
+    assert res.config["bounds"] == {"K_alpha": [lo, hi]}
+    assert res.config["units"] == {"K_alpha": "N/rad"}
+    assert res.final["objective"] < res.initial["objective"] - 1e-3
+    np.testing.assert_array_equal(res.controller.K, res.start_controller.K)
+    changed = [n for n, x in res.vehicle.as_floats().items() if x != VEH.as_floats()[n]]
+    assert changed == ["K_alpha"]
+    assert [r["K_alpha"] for r in res.history][0] == pytest.approx(46e3, rel=1e-12)
+
+
+# --- gain files -------------------------------------------------------------------------------
+
+def test_gain_files_name_their_columns(tmp_path, lqr_gain):
+    """A gain file's columns and rows are matched by name: a permuted file gives the same
+    controller; missing names, unknown names and a wrong shape are refused."""
+    c = jt.Controller(lqr_gain, u_max=1500.0)
+    path = tmp_path / "gain.toml"
+    path.write_text(jt.gain_to_toml(c))
+    back = jt.read_gain(path)
+    np.testing.assert_array_equal(back.K, c.K)
+    assert float(back.u_max) == 1500.0 and not back.lag
+    d = jt.gain_to_dict(c)
+    perm = [2, 0, 3, 1]
+    shuffled = dict(d, states=[d["states"][j] for j in perm], actuators=d["actuators"][::-1],
+                    K=np.asarray(d["K"])[::-1][:, perm].tolist(), tau_s=0.02)
+    (tmp_path / "shuffled.json").write_text(json.dumps(shuffled))
+    s = jt.read_gain(tmp_path / "shuffled.json")
+    np.testing.assert_array_equal(s.K, c.K)
+    assert s.lag and float(s.tau) == 0.02
+    for change, msg in ((dict(states=None), "'states' is missing"),
+                        (dict(states=d["states"][:3] + ["y_x"]), "unknown name 'y_x'"),
+                        (dict(K=d["K"][:3]), "shape"),
+                        (dict(gain=1), "unknown key 'gain'")):
+        bad = {k: v for k, v in dict(d, **change).items() if v is not None}
+        with pytest.raises(ValueError, match=msg):
+            jt.gain_from_dict(bad)
+
+
+def test_tune_result_as_gain_for_simulate_and_modes(tmp_path, short_track_file):
+    """A tune result reloaded by simulate --gain gives the same closed loop as the in-memory
+    gain (the same rollout), and modes --gain shows the eigenvalues of A - B K."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
+    res = tuning.tune(obj, vary="K", steps=1, log_every=0, out=tmp_path / "tuned")
+    sim = tmp_path / "sim"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert cli.main(["simulate", "--gain", str(tmp_path / "tuned"), "--track",
+                         str(short_track_file), "--speed", "20", "--no-plots",
+                         "--out", str(sim)]) == 0
+    got = jt.read_csv(sim / "active_vs_passive.csv")
+    summary = json.loads((sim / "summary.json").read_text())
+    assert summary["active"]["controller"]["kind"] == "gain"
+    ref = jt.simulate(VEH, jt.Track.from_toml(short_track_file), 20.0,
+                      controller=res.controller, dt_save=0.01,
+                      settings=jt.SolverSettings(guide_force_tol=0.01)).columns()
+    key = "guide_force_front_inner_N"
+    np.testing.assert_allclose(got[f"active_{key}"], ref[key], rtol=1e-9)  # CSV: 10 digits
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert cli.main(["modes", "--gain", str(tmp_path / "tuned" / "gain.toml"),
+                         "--json"]) == 0
+    rows = json.loads(buf.getvalue())["models"]["full"][str(tmp_path / "tuned" / "gain.toml")]
+    ss = jt.linearize(VEH, 20.0)
+    lam = np.linalg.eigvals(np.asarray(ss.A) - np.asarray(ss.B)
+                            @ np.asarray(ss.full_gain(res.controller.K)))
+    assert max(r["eigenvalue_real_1_s"] for r in rows) == pytest.approx(lam.real.max(),
+                                                                        rel=1e-9)
+
+
 # --- identification ---------------------------------------------------------------------------
 
 def test_identification_lowers_the_mismatch(tmp_path):

@@ -82,7 +82,7 @@ class Parametrization(eqx.Module):
     """The map from unconstrained parameters ``z = {"K", "phys"}`` to a :class:`Design`."""
 
     K_start: Any  # (4, n) [N per state unit]
-    K_scale: Any  # (n,) column scales
+    K_scale: Any  # (4, n) scale of each gain entry [N per state unit]
     mask_K: Any  # 1.0 if K is varied
     fields: FieldMap  # every tunable field, the varied ones by its mask
 
@@ -229,9 +229,24 @@ def initial_gain(vehicle, start, *, feedback: str = "body", design_speed: float 
     return K0, K_lqr
 
 
-def _column_scale(K_lqr):
+SCALINGS = ("column", "entry")
+
+
+def gain_scale(K_lqr, scaling: str = "column") -> np.ndarray:
+    """The (4, n) scale of each gain entry: one unit of ``z`` is this much gain.
+
+    ``"column"``: the column RMS of ``K_lqr`` (the same for the four actuators); ``"entry"``:
+    each entry's own magnitude in ``K_lqr``, at least 10 % of its column RMS (so a small
+    entry is not frozen), which makes ``z`` a relative change of the gain.
+    """
+    if scaling not in SCALINGS:
+        raise ValueError(f"scaling must be one of {SCALINGS}, got {scaling!r}")
+    K_lqr = np.asarray(K_lqr, dtype=float)
     c = np.sqrt(np.mean(K_lqr**2, axis=0))
-    return np.where(c > 1e-9 * c.max(), c, c.max())
+    c = np.where(c > 1e-9 * c.max(), c, c.max())
+    if scaling == "column":
+        return np.broadcast_to(c, K_lqr.shape).copy()
+    return np.maximum(np.abs(K_lqr), 0.1 * c)
 
 
 def check_vary(vary) -> tuple[str, ...]:
@@ -244,13 +259,14 @@ def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale
                  bounds=None, u_max: float = math.inf, tau: float = 0.0):
     """The :class:`Problem` and starting ``z`` for a design started at ``vehicle`` and ``K0``.
 
-    ``K_scale`` (n,) sets the gain's column scales (default: the column RMS of ``K0``, or 1e5
-    where that is zero).
+    ``K_scale`` (4, n), or (n,) per column, sets the gain's scales (default: the column RMS of
+    ``K0``, or 1e5 where that is zero).
     """
     vary = check_vary(vary)
     K0 = np.zeros((4, 4)) if K0 is None else np.asarray(K0, dtype=float)
     if K_scale is None:
-        K_scale = _column_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
+        K_scale = gain_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
+    K_scale = np.broadcast_to(np.asarray(K_scale, dtype=float), K0.shape)
     fields = FieldMap.create(vehicle, vary, bounds=bounds)
     f = lambda x: jnp.asarray(x, dtype=float)
     param = Parametrization(f(K0), f(K_scale), f(1.0 if "K" in vary else 0.0), fields)
@@ -273,6 +289,7 @@ class TuneResult:
         config: the run's settings (JSON-friendly).
         objective: the (normalised) :class:`tuning.Objective` that was minimised (None when
             reloaded by :func:`load_result`; its scales are in ``config``).
+        start_vehicle, start_controller: the starting design (for comparisons).
     """
 
     design: Design
@@ -283,6 +300,13 @@ class TuneResult:
     history: list[dict[str, Any]] = field(default_factory=list)
     config: dict[str, Any] = field(default_factory=dict)
     objective: Any = None
+    start_vehicle: Any = None
+    start_controller: Any = None
+
+    def gain_table(self) -> str:
+        """The tuned gain ``u = -K x`` [N] with its state names: one row per state (with the
+        gain's unit), one column per actuator."""
+        return format_gain(self.controller)
 
     def table(self) -> str:
         """Starting versus tuned design, worst over the speeds, as text."""
@@ -298,30 +322,38 @@ class TuneResult:
         lines.append(f"{'max closed-loop abscissa_1_s':34s}{self.initial['max_abscissa_1_s']:14.4f}"
                      f"{self.final['max_abscissa_1_s']:14.4f}")
         lines.append(f"{'stable':34s}{self.initial['stable']!s:>14s}{self.final['stable']!s:>14s}")
+        for n in self.config.get("vary", ()):
+            if n != "K" and self.start_vehicle is not None:
+                label = f"{n} [{jt.FIELDS[n].unit}]"
+                lines.append(f"{label:34s}{float(getattr(self.start_vehicle, n)):14.6g}"
+                             f"{float(getattr(self.vehicle, n)):14.6g}")
         return "\n".join(lines)
 
     def save(self, out: str | Path) -> None:
-        """Write ``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml``.
+        """Write ``history.csv``, ``history.json``, ``result.json``, ``vehicle.toml`` and
+        ``gain.toml`` (the tuned gain with named state columns, :func:`jaxtrack.read_gain`).
 
-        The four files replace the previous result in ``out`` as a set
+        The files replace the previous result in ``out`` as a set
         (:class:`jaxtrack.OutputDir`: written aside, renamed into place at the end).
         """
         with jt.OutputDir(out, option="out", command="tuning.TuneResult.save") as od:
             self.write_to(od)
 
     def write_to(self, od) -> None:
-        """Write the four files of :meth:`save` into an open :class:`jaxtrack.OutputDir`."""
+        """Write the files of :meth:`save` into an open :class:`jaxtrack.OutputDir`."""
         if self.history:
             cols = {k: np.array([float(r[k]) for r in self.history]) for k in self.history[0]}
             jt.write_csv(od / "history.csv", cols)
         jt.write_json(od / "history.json", self.history)
         jt.write_json(od / "result.json", dict(
-            design=self.design.as_dict(self.config.get("vary", ())), controller=dict(
-                K=np.asarray(self.controller.K).tolist(), u_max=float(self.controller.u_max),
-                tau=float(self.controller.tau), lag=bool(self.controller.lag)),
+            design=self.design.as_dict(self.config.get("vary", ())),
+            controller=jt.gain_to_dict(self.controller),
             vehicle=self.vehicle.as_floats(), initial=self.initial, final=self.final,
-            config=self.config))
+            config=self.config, start=None if self.start_controller is None else dict(
+                controller=jt.gain_to_dict(self.start_controller),
+                vehicle=self.start_vehicle.as_floats())))
         jt.write_text(od / "vehicle.toml", self.vehicle.to_toml())
+        jt.write_text(od / "gain.toml", jt.gain_to_toml(self.controller))
 
 
 def load_result(path: str | Path) -> TuneResult:
@@ -335,11 +367,39 @@ def load_result(path: str | Path) -> TuneResult:
                          ) from None
     vehicle = jt.VehicleParams.paper().replace(**data["vehicle"])
     design = Design(np.asarray(data["design"]["K"]), values_of(vehicle))
-    c = data["controller"]
-    u_max = math.inf if c["u_max"] is None else c["u_max"]
-    controller = jt.Controller(np.asarray(c["K"]), u_max=u_max, tau=c["tau"], lag=c["lag"])
+    controller = jt.gain_from_dict(data["controller"], source=str(path / "result.json"))
+    start = data.get("start") or {}
+    start_controller = (jt.gain_from_dict(start["controller"], source=str(path / "result.json"))
+                        if "controller" in start else None)
+    start_vehicle = (jt.VehicleParams.paper().replace(**start["vehicle"])
+                     if "vehicle" in start else None)
     return TuneResult(design, vehicle, controller, data["initial"], data["final"], history,
-                      data["config"])
+                      data["config"], None, start_vehicle, start_controller)
+
+
+def gain_unit(state: str) -> str:
+    """The unit of a gain column on ``state`` (a name of :data:`jaxtrack.STATE_NAMES`)."""
+    if state.startswith("dphi"):
+        return "N s/rad"
+    if state.startswith("phi"):
+        return "N/rad"
+    return "N s/m" if state.startswith("dy") else "N/m"
+
+
+def format_gain(controller) -> str:
+    """``u = -K x`` [N] as text: one row per state (name and unit), one column per actuator."""
+    K = np.asarray(controller.K)
+    lines = ["gain u = -K x [N] (rows: states; columns: actuators)",
+             f"  {'state':<10}{'unit':<9}" + "".join(f"{a:>14}" for a in jt.UNIT_NAMES)]
+    for j, name in enumerate(jt.STATE_NAMES[: K.shape[1]]):
+        lines.append(f"  {name:<10}{gain_unit(name):<9}"
+                     + "".join(f"{K[i, j]:>14.6g}" for i in range(K.shape[0])))
+    return "\n".join(lines)
+
+
+def speed_cost_key(speed: float) -> str:
+    """The history column of the cost at one speed: ``cost_12_m_s``, ``cost_12p5_m_s``."""
+    return f"cost_{float(speed):g}_m_s".replace(".", "p")
 
 
 def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dict[str, Any]:
@@ -357,6 +417,8 @@ def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dic
                actuator_force_peak_N=float(ex[:, INDEX["actuator_force_peak_N"]].max()),
                guide_force_peak_N=float(ex[:, INDEX["guide_force_peak_N"]].max()),
                n_failed=int((~ok).sum()), time_s=float(elapsed))
+    row.update({speed_cost_key(v): float(c) for v, c in zip(
+        np.asarray(objective.speeds), np.asarray(sc.cost), strict=True)})
     if "K" in vary:
         K = np.asarray(design.K)
         row.update({f"K_{i}_{j}": float(K[i, j]) for i in range(K.shape[0])
@@ -371,7 +433,8 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
          design_speed: float = 20.0, bounds: dict | None = None, optimizer=None,
          learning_rate: float = 0.05, steps: int = 50, log_every: int = 10,
          out: str | Path | None = None, normalize: bool = True, u_max: float = math.inf,
-         tau: float = 0.0, on_failure: str = "revert", log=None) -> TuneResult:
+         tau: float = 0.0, on_failure: str = "revert", log=None,
+         scaling: str = "column") -> TuneResult:
     """Minimise ``objective`` over the decision variables ``vary`` with an optax optimiser.
 
     Args:
@@ -402,6 +465,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         on_failure: ``"revert"`` (when any speed fails: return to the best point, restart the
             optimiser's state and halve its steps from then on) or ``"continue"``.
         log: stream for the progress lines (default: ``sys.stderr`` at the time of the call).
+        scaling: the gain's variable scaling, ``"column"`` or ``"entry"`` (:func:`gain_scale`).
 
     Returns:
         A :class:`TuneResult` with the best design (lowest objective, every speed solved).
@@ -415,7 +479,8 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
     vehicle = jt.VehicleParams.paper() if vehicle is None else vehicle
     K_start, K_lqr = initial_gain(vehicle, K0, feedback=feedback, design_speed=design_speed)
     problem, z = make_problem(objective, vehicle, vary=vary, K0=K_start,
-                              K_scale=_column_scale(K_lqr), bounds=bounds, u_max=u_max, tau=tau)
+                              K_scale=gain_scale(K_lqr, scaling), bounds=bounds, u_max=u_max,
+                              tau=tau)
     t_start = time.perf_counter()
     value, grad, sc = value_and_grad(z, problem)
     if normalize:
@@ -463,7 +528,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                                   float(problem.param.fields.upper[i])]
                           for i, n in enumerate(tunable_fields()) if n in vary},
                   units={n: jt.FIELDS[n].unit for n in vary if n != "K"},
-                  optimizer=optimizer_name,
+                  optimizer=optimizer_name, scaling=scaling,
                   learning_rate=learning_rate, normalize=normalize,
                   u_max_N=u_max, tau_s=tau, objective=dict(
                       terms=objective.terms, aggregate=objective.aggregate,
@@ -479,7 +544,8 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                       offsets=np.asarray(objective.offsets).tolist(),
                       temperatures=np.asarray(objective.temperatures).tolist()),
                   wall_time_s=time.perf_counter() - t_start)
-    result = TuneResult(design, veh, ctrl, initial, final, history, config, objective)
+    result = TuneResult(design, veh, ctrl, initial, final, history, config, objective,
+                        d0.vehicle(vehicle), d0.controller(problem.template))
     if out is not None:
         result.save(out)
     return result
@@ -488,4 +554,4 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
 __all__ = ["check_vary", "Design", "Parametrization", "Problem",
            "TuneResult", "tune", "load_result", "make_problem", "value_and_grad", "loss",
            "objective_value",
-           "initial_gain", "default_optimizer"]
+           "initial_gain", "default_optimizer", "format_gain", "gain_unit", "speed_cost_key"]

@@ -1,4 +1,5 @@
-"""Active guidance options of ``jaxtrack simulate`` (``--controller {none,lqr,paper}``).
+"""Active guidance options of ``jaxtrack simulate`` (``--controller {none,lqr,paper}``,
+``--gain FILE``).
 
 Not a sub-command of its own: ``jaxtrack/cli/simulate.py`` calls :func:`add_arguments`
 on its parser and :func:`run_active` after its passive run. With a controller, the active run
@@ -12,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 import time
+from pathlib import Path
 from typing import Any
 
 CONTROLLERS = ("none", "lqr", "paper")
@@ -34,6 +37,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "with --q/--r; paper: the printed gain of eq. (11), columns read "
                         "[y_b, phi_b, dy_b, dphi_b] (docs/reproduction.md). With a controller "
                         "the passive run is simulated too and both are compared")
+    g.add_argument("--gain", type=Path, default=None, metavar="FILE",
+                   help="simulate under a saved gain: a 'jaxtrack tune' result (its "
+                        "result.json or its --out directory) or a gain file (TOML or JSON: "
+                        "states = [names of the columns, e.g. \"y_b\", \"dy_b\", \"phi_b\", "
+                        "\"dphi_b\", or all 20 plant states], K = 4 rows of numbers [N per "
+                        "state unit], optional actuators = [row names], u_max_N, tau_s; "
+                        "columns are matched by name, docs/tuning.md); "
+                        "--u-max/--tau override the file's")
     g.add_argument("--q", type=_floats, default=None, metavar="Q1,Q2,Q3,Q4",
                    help="LQR state weights on [y_b, dy_b, phi_b, dphi_b] (default: the "
                         "printed 1,4,5,1)")
@@ -53,6 +64,10 @@ def check_arguments(args: argparse.Namespace) -> None:
     from jaxtrack.cli.args import positive
 
     kind = args.controller
+    if getattr(args, "gain", None) is not None:
+        if kind != "none":
+            raise ValueError(f"--gain {args.gain} and --controller {kind}: give one of them")
+        kind = "gain"
     if args.q is not None:
         if kind != "lqr":
             raise ValueError(f"--q applies to --controller lqr only (got --controller {kind})")
@@ -73,9 +88,33 @@ def check_arguments(args: argparse.Namespace) -> None:
     if not (math.isfinite(args.tau) and args.tau >= 0):
         raise ValueError(f"--tau {args.tau!r} s: the actuator time constant must be 0 (no lag) "
                          "or positive and finite")
-    if kind == "none" and (args.tau != 0 or math.isfinite(args.u_max)):
+    if kind == "none" and (args.tau != 0 or math.isfinite(args.u_max)):  # (--gain: "gain")
         given = "--tau" if args.tau != 0 else "--u-max"
         raise ValueError(f"{given} applies to an active run: add --controller lqr or paper")
+
+
+def load_gain(option: str, path: Path, vehicle=None):
+    """The controller of a gain file or tune result (:func:`jaxtrack.read_gain`); errors name
+    ``option``. A tune result that changed vehicle fields other than ``vehicle``'s gets a
+    note on stderr (its ``vehicle.toml`` holds the tuned vehicle)."""
+    import json
+
+    import jaxtrack as jt
+    from jaxtrack.cli import args as _args
+
+    controller = _args.load(option, jt.read_gain, path)
+    result = path / "result.json" if path.is_dir() else path
+    if vehicle is not None and result.suffix.lower() == ".json":
+        data = json.loads(result.read_text())
+        tuned = data.get("vehicle") if isinstance(data, dict) else None
+        if isinstance(tuned, dict):
+            own = vehicle.as_floats()
+            diff = [n for n, x in tuned.items() if n in own and x != own[n]]
+            if diff:
+                print(f"note: {option} {path} was tuned on a vehicle with different "
+                      f"{', '.join(diff)}; pass --vehicle {result.parent / 'vehicle.toml'} "
+                      "to use it", file=sys.stderr)
+    return controller
 
 
 def make_controller(args: argparse.Namespace, vehicle, speed: float):
@@ -84,6 +123,11 @@ def make_controller(args: argparse.Namespace, vehicle, speed: float):
     from jaxtrack.studies.guidance import PAPER_Q_DIAG, PAPER_R
 
     check_arguments(args)
+    if getattr(args, "gain", None) is not None:
+        c = load_gain("--gain", args.gain, vehicle)
+        u_max = args.u_max if math.isfinite(args.u_max) else c.u_max
+        tau = args.tau if args.tau != 0 else c.tau
+        return jt.Controller(c.K, u_max=u_max, tau=tau, lag=bool(tau > 0))
     if args.controller == "none":
         return None
     if args.controller == "paper":
@@ -102,9 +146,15 @@ def describe(args: argparse.Namespace, controller) -> dict[str, Any]:
     """JSON description of the controller (kind, gain, limits)."""
     import numpy as np
 
-    return {"kind": args.controller, "K": np.asarray(controller.K).tolist(),
+    import jaxtrack as jt
+
+    kind = "gain" if getattr(args, "gain", None) is not None else args.controller
+    return {"kind": kind, "gain_file": None if kind != "gain" else str(args.gain),
+            "K": np.asarray(controller.K).tolist(),
+            "states": list(jt.STATE_NAMES[:np.shape(controller.K)[1]]),
             "Q_diag": args.q, "R": args.r, "lqr_model": args.lqr_model,
-            "u_max_N": float(args.u_max), "tau_s": float(args.tau), "lag": controller.lag}
+            "u_max_N": float(controller.u_max), "tau_s": float(controller.tau),
+            "lag": controller.lag}
 
 
 def run_active(args: argparse.Namespace, controller, vehicle, track, settings, passive,
@@ -128,7 +178,9 @@ def run_active(args: argparse.Namespace, controller, vehicle, track, settings, p
     if plots:
         from jaxtrack.plots import active as plots_active
 
-        runs = {"passive": passive.columns(), f"active ({args.controller})": active.columns()}
+        label = (f"gain {args.gain.name}" if getattr(args, "gain", None) is not None
+                 else args.controller)
+        runs = {"passive": passive.columns(), f"active ({label})": active.columns()}
         written += [out.relative(p) for p in plots_active.plot_active(runs, out.stage)]
     from jaxtrack.studies.reproduce import simulation_table
 

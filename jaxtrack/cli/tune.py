@@ -1,10 +1,13 @@
 """``jaxtrack tune``: gradient-based tuning of the guidance (the ``tuning`` package).
 
 ``jaxtrack tune --objective guide_force_front_inner_peak=1 --vary K --steps 60 --out DIR``
-tunes the feedback gain (and/or the guide springs) over a set of speeds, prints a progress line
-per ``--log-every`` steps to stderr and the start-versus-tuned table, and writes
-``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml`` to ``--out``
-(reload with ``tuning.load_result(DIR)``). ``jaxtrack tune --identify`` instead runs the two
+tunes the feedback gain (and/or any physical vehicle parameter by name) over a set of speeds,
+prints a progress line per ``--log-every`` steps to stderr, the start-versus-tuned table and
+the tuned gain with its state names, and writes ``history.csv``, ``history.json``,
+``result.json``, ``vehicle.toml``, ``gain.toml`` and two figures (``convergence.png``,
+``tuned_vs_start.png``) to ``--out`` (reload with ``tuning.load_result(DIR)``; simulate the
+tuned gain with ``jaxtrack simulate --gain DIR``). The ``tuning`` package is imported inside
+the command, never when jaxtrack is imported. ``jaxtrack tune --identify`` instead runs the two
 identifications (K_g, C_g from the printed eigenvalues; Q, R from the printed gain) and writes
 ``tuning/identified.json`` (or ``--identified-out``).
 """
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,14 +29,19 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "tune", help="tune the gain and/or guide springs by gradient descent (or --identify)",
         description="Minimise a rollout objective over a set of speeds with optax, through "
                     "the differentiable simulator: the feedback gain K (from the LQR gain), "
-                    "the guide spring K_g, C_g, F_p (within bounds), or both. With "
+                    "any physical vehicle parameter by name (K_g, C_g, F_p, m_e, K_alpha, ..., "
+                    "within bounds), or both. With "
                     "--identify: fit K_g, C_g to the printed eigenvalues and Q, R to the "
                     "printed gain, and write the identified values.")
     p.add_argument("--objective", default="guide_force_front_inner_peak=1", metavar="TERMS",
                    help="weighted metrics 'name=w,name=w' (names of tuning.METRICS, unit "
                         "suffix optional; default: guide_force_front_inner_peak=1)")
     p.add_argument("--vary", default="K", metavar="VARS",
-                   help="decision variables, comma separated: K, K_g, C_g, F_p (default: K)")
+                   help="decision variables, comma separated: K (the gain) and/or physical "
+                        "vehicle parameters by name (K_g, C_g, F_p, m_b, J_bz, m_e, J_ez, K_gw, "
+                        "C_gw, h_c, K_alpha, K_alpha_p, l_g, l_e, l_x, u_stop, K_stop, l_r: "
+                        "the fields of jaxtrack.FIELDS marked tunable, each within its "
+                        "default bounds, unit as in vehicle.toml) (default: K)")
     p.add_argument("--steps", type=int, default=50, metavar="N", help="optimiser steps")
     p.add_argument("--out", type=Path, default=Path("results/tune"), metavar="DIR",
                    help="output directory (default: results/tune)")
@@ -73,6 +82,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--atol", type=float, default=None, metavar="X",
                    help="adaptive solvers only: absolute tolerance in state units (default: "
                         "from --guide-force-tol)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="do not write convergence.png and tuned_vs_start.png")
     p.add_argument("--log-every", type=int, default=5, metavar="N",
                    help="progress line every N steps (default: 5)")
     p.add_argument("--identify", action="store_true",
@@ -163,9 +174,62 @@ def run(args: argparse.Namespace) -> int:
                              learning_rate=args.lr, steps=args.steps,
                              log_every=args.log_every)
         result.write_to(out)
+        written = ["history.csv", "history.json", "result.json", "vehicle.toml", "gain.toml"]
+        if not args.no_plots:
+            print("simulating the start and the tuned design for the figures ...",
+                  file=sys.stderr, flush=True)
+            written += [out.relative(p) for p in write_figures(result, out.stage)]
     print(result.table())
-    print(f"wrote history.csv, history.json, result.json, vehicle.toml to {args.out}/")
+    print(result.gain_table())
+    print(f"wrote {', '.join(written)} to {args.out}/")
+    print(f"simulate it: jaxtrack simulate --gain {args.out}"
+          + (f" --vehicle {args.out / 'vehicle.toml'}"
+             if any(v != "K" for v in result.config["vary"]) else ""))
     return 0
+
+
+def write_figures(result, out_dir: Path) -> list[Path]:
+    """``convergence.png`` and ``tuned_vs_start.png`` of a tuning result into ``out_dir``.
+
+    The comparison simulates the start and the tuned design (:func:`jaxtrack.simulate` with the
+    objective's integration settings and save grid) at the speed whose tuned cost is highest.
+    """
+    import numpy as np
+
+    import jaxtrack as jt
+    from jaxtrack import plots
+    from tuning.optimize import speed_cost_key
+
+    obj, cfg = result.objective, result.config
+    speeds = [float(v) for v in np.asarray(obj.speeds)]
+    terms = " + ".join(f"{w:g} x {m}" for m, w in obj.terms.items())
+    where = f"track {obj.track.name!r} ({float(obj.track.length):g} m)"
+    h = result.history
+    per_speed = {v: [r[speed_cost_key(v)] for r in h] for v in speeds}
+    paths = [plots.plot_convergence(
+        [r["step"] for r in h], [r["objective"] for r in h], [r["objective_exact"] for r in h],
+        out_dir / "convergence.png", per_speed=per_speed,
+        title=f"jaxtrack tune: convergence of {obj.aggregate} over {len(speeds)} speeds "
+              f"({', '.join(f'{v:g}' for v in speeds)} m/s), {where}\nobjective {terms}; "
+              f"vary {', '.join(cfg['vary'])}; {cfg['optimizer']}")]
+    worst = max(result.final["per_speed"], key=lambda r: r["cost"])["speed_m_s"]
+    t1 = float(obj.track.length) / worst
+    runs = {}
+    for label, veh, ctrl in ((f"start ({cfg['K0']} gain)", result.start_vehicle,
+                              result.start_controller),
+                             ("tuned", result.vehicle, result.controller)):
+        traj = jt.simulate(veh, obj.track, worst, controller=ctrl, settings=obj.settings,
+                           dt_save=t1 / (obj.n_save - 1))
+        runs[label] = traj.columns()
+    gf = "guide_force_front_inner_peak_N"
+    a, b = (result.initial["per_speed"], result.final["per_speed"])
+    i = [r["speed_m_s"] for r in a].index(worst)
+    paths.append(plots.plot_tuned_vs_start(
+        runs, out_dir / "tuned_vs_start.png",
+        title=f"jaxtrack tune: start vs tuned at {worst:g} m/s (the worst speed), {where}; "
+              f"vary {', '.join(cfg['vary'])}\npeak front inner guide force "
+              f"{a[i]['metrics'][gf]:.0f} -> {b[i]['metrics'][gf]:.0f} N; objective {terms}"))
+    return paths
 
 
 def format_identified(data: dict[str, Any]) -> str:

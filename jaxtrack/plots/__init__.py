@@ -1,4 +1,5 @@
-"""Figures (the library never imports them): the paper's figures, the active runs, the sweeps.
+"""Figures (the library never imports them): the paper's figures, the active runs, the sweeps,
+the tuning runs.
 
 ``from jaxtrack import plots; plots.plot_figure3(...)`` reaches the paper's figures directly.
 """
@@ -13,3 +14,5 @@ from jaxtrack.plots.figures import plot_figure3 as plot_figure3
 from jaxtrack.plots.figures import plot_track as plot_track
 from jaxtrack.plots.figures import quasi_static_lat_accel as quasi_static_lat_accel
 from jaxtrack.plots.figures import sections as sections
+from jaxtrack.plots.tuning import plot_convergence as plot_convergence
+from jaxtrack.plots.tuning import plot_tuned_vs_start as plot_tuned_vs_start
