@@ -4,7 +4,8 @@
   cost), weighted sums, robust versions over a set of speeds, constraint penalties.
 * :mod:`tuning.fields`: which :class:`jaxtrack.VehicleParams` fields may be varied, chosen by
   name (the physical ones of :data:`jaxtrack.FIELDS`), and their bounded parametrisation.
-* :mod:`tuning.optimize`: the optax loop over the gain and any physical fields (:func:`tune`).
+* :mod:`tuning.optimize`: the optax loop over the gain and any physical fields (:func:`tune`);
+  :mod:`tuning.result`: its :class:`TuneResult`, files and :func:`load_result`.
 * :mod:`tuning.identify`: the unpublished K_g, C_g from the printed eigenvalues, and the
   weights Q, R behind the printed gain (:func:`identify_all`, :func:`identified_vehicle`).
 
@@ -21,6 +22,6 @@ from .objectives import METRICS as METRICS
 from .objectives import TUNING_SETTINGS as TUNING_SETTINGS
 from .objectives import Objective as Objective
 from .objectives import evaluate as evaluate
-from .optimize import TuneResult as TuneResult
-from .optimize import load_result as load_result
 from .optimize import tune as tune
+from .result import TuneResult as TuneResult
+from .result import load_result as load_result

@@ -198,7 +198,7 @@ def write_figures(result, out_dir: Path) -> list[Path]:
 
     import jaxtrack as jt
     from jaxtrack import plots
-    from tuning.optimize import speed_cost_key
+    from tuning.result import speed_cost_key
 
     obj, cfg = result.objective, result.config
     speeds = [float(v) for v in np.asarray(obj.speeds)]
