@@ -175,7 +175,8 @@ for name, obj in objectives.items():
     t0 = time.perf_counter()
     print(f"--- {name} design")
     results[name] = tuning.tune(obj, vary=("K", "K_g"), K0="lqr", steps=STEPS,
-                                learning_rate=0.1, log_every=max(1, STEPS // 4), log=sys.stdout)
+                                optimizer="adam", learning_rate=0.1,
+                                log_every=max(1, STEPS // 4), log=sys.stdout)
     print(f"{name}: {time.perf_counter() - t0:.1f} s, K_g = "
           f"{results[name].design.value('K_g') / 1e3:.1f} kN/m")
 

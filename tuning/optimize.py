@@ -147,6 +147,9 @@ def _update(optimizer, grad, state, z, value, problem, shrink):
 
 
 OPTIMIZERS = ("adam", "lbfgs")
+# One instance: the optimiser is a static argument of the compiled update, and L-BFGS's update
+# holds the line search's gradient evaluations, so a new instance per run would recompile them.
+_LBFGS = optax.lbfgs()
 
 
 def default_optimizer(steps: int, learning_rate: float = 0.05) -> optax.GradientTransformation:
@@ -156,11 +159,11 @@ def default_optimizer(steps: int, learning_rate: float = 0.05) -> optax.Gradient
 
 def _optimizer(optimizer, steps: int, learning_rate: float):
     """``(transformation, name)`` from an optax transformation or a name of OPTIMIZERS."""
-    if optimizer is None or optimizer == "adam":
+    if optimizer == "adam":
         return (default_optimizer(steps, learning_rate),
                 f"adam(cosine decay {learning_rate:g} -> {0.1 * learning_rate:g})")
-    if optimizer == "lbfgs":
-        return optax.lbfgs(), "lbfgs(zoom line search)"
+    if optimizer is None or optimizer == "lbfgs":
+        return _LBFGS, "lbfgs(zoom line search)"
     if isinstance(optimizer, str):
         raise ValueError(f"optimizer must be one of {OPTIMIZERS} or an optax transformation, "
                          f"got {optimizer!r}")
@@ -290,10 +293,15 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         design_speed: speed of the LQR design [m/s] (start and column scales).
         bounds: ``{"K_g": (lo, hi), ...}`` [each field's unit] overriding the defaults of
             :data:`jaxtrack.FIELDS` (``Field.bounds``).
-        optimizer: any optax ``GradientTransformation``, or ``"adam"`` (default:
-            :func:`default_optimizer`) or ``"lbfgs"`` (``optax.lbfgs()``, whose line search
-            differentiates :func:`loss`, i.e. reuses the sanitised gradient).
-        learning_rate: of the default optimiser.
+        optimizer: any optax ``GradientTransformation``, or ``"lbfgs"`` (the default:
+            ``optax.lbfgs()`` with its zoom line search, which differentiates :func:`loss`,
+            i.e. reuses the sanitised gradient) or ``"adam"`` (:func:`default_optimizer`).
+            L-BFGS is the default because it converges in far fewer steps: on the CLI's
+            default problem (docs/tuning.md, "Convergence") 4 steps (14 gradient
+            evaluations) to 90 % of the final improvement, against 70 for Adam at 0.05 and
+            25 at 0.2; its compiled update holds the line search's own gradient, one more
+            compilation of the rollout's gradient than Adam.
+        learning_rate: of Adam (``optimizer="adam"``).
         steps: optimiser steps (one vmapped gradient over the speeds each, plus the line
             search's evaluations for L-BFGS).
         log_every: print a progress line to ``log`` every this many steps (0: never).

@@ -64,9 +64,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="guide-spring force limit [N] (penalty; default: none)")
     p.add_argument("--max-abscissa", type=float, default=-0.5, metavar="1/S",
                    help="required closed-loop spectral abscissa [1/s] (default: -0.5)")
-    p.add_argument("--optimizer", choices=("adam", "lbfgs"), default="adam",
-                   help="adam with cosine decay (default) or optax L-BFGS")
-    p.add_argument("--lr", type=float, default=0.05, help="Adam step size (default: 0.05)")
+    p.add_argument("--optimizer", choices=("lbfgs", "adam"), default="lbfgs",
+                   help="optax L-BFGS with its zoom line search (default: about 4 steps to "
+                        "90 %% of the final improvement on the default problem, against 25-70 "
+                        "for Adam; docs/tuning.md) or adam with cosine decay")
+    p.add_argument("--lr", type=float, default=0.05,
+                   help="Adam step size in units of the LQR gain's column RMS (default: 0.05; "
+                        "0.2 converged in 25 steps instead of 70 on the default problem)")
     p.add_argument("--n-save", type=int, default=201, metavar="N",
                    help="saved samples per rollout (default: 201)")
     p.add_argument("--solver", default="exponential", metavar="NAME",
