@@ -187,6 +187,8 @@ def _fails(argv, capsys) -> str:
     (["--controller", "paper", "--tau", "nan"], ["--tau", "nan s"]),
     (["--controller", "paper", "--u-max", "0"], ["--u-max", "N"]),
     (["--tau", "0.1"], ["--tau", "--controller"]),
+    (["--gain", "/nonexistent/gain.toml"], ["--gain", "no such file"]),
+    (["--gain", "g.toml", "--controller", "lqr"], ["--gain", "--controller", "one of them"]),
     (["--rtol", "2"], ["--rtol", "(0, 1)"]),  # item 10
     (["--rtol", "0"], ["--rtol", "(0, 1)"]),
     (["--rtol", "nan"], ["--rtol", "(0, 1)"]),
