@@ -3,10 +3,10 @@
     python benchmarks/tuning.py            # the 80 m curve entry, 201 samples, 10 repeats
     python benchmarks/tuning.py --quick    # 3 repeats
 
-Cases (each a compiled ``jax.jit`` of the tuning objective over a (4, 4) gain and K_g (16 +
-18 parameters: every tunable field is in the vector, the unvaried ones masked), with the objective's rollouts at ``tuning.TUNING_SETTINGS``: jaxtrack's exponential
-integrator through ``jaxtrack.rollout``, its substeps fixed by ``tuning.objectives
-.tuning_settings``):
+Cases (each a compiled ``jax.jit`` of the tuning objective over a (4, 4) gain and K_g: 16 +
+18 parameters, every tunable field is in the vector and the unvaried ones are masked; with the
+objective's rollouts at ``tuning.TUNING_SETTINGS``: jaxtrack's exponential integrator through
+``jaxtrack.rollout``, its substeps fixed by ``tuning.objectives.tuning_settings``):
 
 * ``single``: one speed (20 m/s);
 * ``speed_set``: the five speeds 12, 14, 16, 18, 20 m/s, vmapped in one call.
@@ -170,7 +170,8 @@ def main(argv=None) -> int:
                 + (f" --n-save {args.n_save}" if args.n_save != 201 else ""),
                 track="80 m: straight 10 m, cubic parabola 30 m, arc 40 m (R 720 m, 90 mm)",
                 n_save=args.n_save, solver=s.solver, guide_force_tol_N=s.guide_force_tol,
-                max_step_s=tuning.objectives.MAX_STEP, parameters=16 + len(tuning.tunable_fields()), repeats=repeats,
+                max_step_s=tuning.objectives.MAX_STEP,
+                parameters=16 + len(tuning.tunable_fields()), repeats=repeats,
                 machine=dict(platform=platform.platform(), processor=platform.machine(),
                              cpu_count=os.cpu_count(), load_average_before=load_before,
                              load_average_after=os.getloadavg()),
