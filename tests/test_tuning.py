@@ -9,10 +9,11 @@ speeds, the 80 m track, many steps) are ``slow``.
 """
 
 import contextlib
-import importlib
 import io
 import json
 import math
+import subprocess
+import sys
 
 import equinox as eqx
 import jax
@@ -26,8 +27,8 @@ import tuning
 from jaxtrack import cli
 from tuning import identify
 from tuning import objectives as ob
-
-tu = importlib.import_module("tuning.tune")  # the module (tuning.tune is the function)
+from tuning import optimize as tu
+from tuning.fields import values_of
 
 SPEEDS = (12.0, 20.0)
 N_SAVE = 101
@@ -159,7 +160,7 @@ def test_weights_and_names_are_checked():
         objective("yaw_peak", aggregate="median")
     with pytest.raises(ValueError, match="u_limit"):
         objective("yaw_peak", u_limit=-1.0)
-    with pytest.raises(ValueError, match="vary"):
+    with pytest.raises(ValueError, match="'k_g' is not a VehicleParams field.*K, m_b"):
         tu.make_problem(objective("yaw_peak"), VEH, vary=("K", "k_g"))
     with pytest.raises(ValueError, match="outside its bounds"):
         tu.make_problem(objective("yaw_peak"), VEH, vary=("K_g",), bounds={"K_g": (1e3, 1e4)})
@@ -209,8 +210,10 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
     assert bool(np.all(sc.rollout.ok))
     assert float(sc.penalty_actuator.max()) > 0  # the actuator penalty is active
     dK = np.random.default_rng(0).normal(size=(4, 4))
-    dirs = {"K": dict(K=jnp.asarray(dK / np.linalg.norm(dK)), phys=jnp.zeros(3)),
-            "K_g": dict(K=jnp.zeros((4, 4)), phys=jnp.array([1.0, 0.0, 0.0]))}
+    n_phys = len(tuning.tunable_fields())
+    e_Kg = jnp.zeros(n_phys).at[tuning.tunable_fields().index("K_g")].set(1.0)
+    dirs = {"K": dict(K=jnp.asarray(dK / np.linalg.norm(dK)), phys=jnp.zeros(n_phys)),
+            "K_g": dict(K=jnp.zeros((4, 4)), phys=e_Kg)}
     h = 1e-4
     fwd = jax.jit(lambda z, dz: jax.jvp(
         lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,)))
@@ -227,9 +230,9 @@ def test_gradients_match_central_differences_and_forward_mode(grad_problem):
         assert float(primal) == pytest.approx(float(value), rel=1e-9)
         assert float(tangent) == pytest.approx(rev, rel=1e-6), name
     # the chain rule through K_g's sigmoid bounds: d/dK_g = d/dz / (dK_g/dz)
-    lo, hi = tu.DEFAULT_BOUNDS["K_g"]
+    lo, hi = jt.FIELDS["K_g"].bounds
     s = (float(VEH.K_g) - lo) / (hi - lo)
-    dJ_dKg = float(grad["phys"][0]) / ((hi - lo) * s * (1 - s))
+    dJ_dKg = float(jnp.vdot(grad["phys"], e_Kg)) / ((hi - lo) * s * (1 - s))
     assert math.isfinite(dJ_dKg) and dJ_dKg != 0
 
 
@@ -274,8 +277,8 @@ def test_tuning_from_lqr_lowers_the_peak_front_inner_guide_force(tmp_path):
     u_limit = 1500.0
     obj = objective("guide_force_front_inner_peak=1", u_limit=u_limit)
     log = io.StringIO()
-    res = tuning.tune(obj, vary="K", steps=5, learning_rate=0.2, log_every=2, log=log,
-                      out=tmp_path)
+    res = tuning.tune(obj, vary="K", steps=5, optimizer="adam", learning_rate=0.2, log_every=2,
+                      log=log, out=tmp_path)
     gf = "guide_force_front_inner_peak_N"
     before, after = res.initial["worst_over_speeds"], res.final["worst_over_speeds"]
     assert after[gf] < before[gf] - 50.0  # N (measured: 3474 -> 3388 N in 5 steps)
@@ -310,15 +313,17 @@ def test_tuning_K_g_alone_reproduces_figure4_and_finds_an_interior_optimum():
     # any optax optimiser: Adam with less momentum settles a 1-D problem in few steps
     adam = optax.adam(optax.cosine_decay_schedule(0.3, 10, alpha=0.1), b1=0.5)
     res = tuning.tune(obj, vary="K_g", K0="zero", steps=10, optimizer=adam, log_every=0)
-    K_g = float(res.design.K_g)
+    K_g = res.design.value("K_g")
     assert 300e3 < K_g < 600e3  # moved from 240 kN/m (measured: ~405 kN/m)
-    assert float(res.design.C_g) == float(VEH.C_g)  # not varied: exactly unchanged
+    assert float(res.vehicle.K_g) == K_g
+    assert float(res.vehicle.C_g) == float(VEH.C_g)  # not varied: exactly unchanged
     problem, _ = tu.make_problem(res.objective, VEH, vary=("K_g",))
+    i = tuning.tunable_fields().index("K_g")
     at = lambda k: tu.value_and_grad(problem.param.encode(
-        tu.Design(jnp.zeros((4, 4)), k, VEH.C_g, VEH.F_p)), problem)
+        tu.Design(jnp.zeros((4, 4)), values_of(VEH.replace(K_g=k)))), problem)
     J = {f: at(f * K_g) for f in (0.9, 1.0, 1.1)}
     assert float(J[0.9][0]) > float(J[1.0][0]) < float(J[1.1][0])
-    assert abs(float(J[1.0][1]["phys"][0])) < 0.3 * abs(float(J[0.9][1]["phys"][0]))
+    assert abs(float(J[1.0][1]["phys"][i])) < 0.3 * abs(float(J[0.9][1]["phys"][i]))
     # trade-off at 20 m/s (the paper's speed): stiffer -> less yaw rate, more guide force
     m = lambda f, name: float(J[f][2].rollout.exact[1, ob.INDEX[name]])
     for name in ("yaw_rate_peak_rad_s", "yaw_rate_rms_rad_s", "yaw_peak_rad"):
@@ -334,7 +339,8 @@ def test_cli_tune_writes_a_reloadable_result(tmp_path):
         status = cli.main(["tune", "--objective", "guide_force_front_inner_peak=1,yaw_peak=0.5",
                            "--vary", "K,K_g", "--steps", "1", "--out", str(out), "--track",
                            str(tmp_path / "track.toml"), "--speeds", "12,20", "--n-save",
-                           str(N_SAVE), "--u-limit", "2000", "--log-every", "1"])
+                           str(N_SAVE), "--u-limit", "2000", "--log-every", "1",
+                           "--optimizer", "adam"])
     assert status == 0, err.getvalue()
     assert "guide_force_front_inner_peak_N" in buf.getvalue()
     assert err.getvalue().count("tune step") == 2
@@ -344,6 +350,138 @@ def test_cli_tune_writes_a_reloadable_result(tmp_path):
     with contextlib.redirect_stderr(io.StringIO()) as e:
         assert cli.main(["tune", "--vary", "stiffness", "--out", str(out)]) == 2
     assert "vary" in e.getvalue()
+
+
+# --- decision variables by name ---------------------------------------------------------------
+
+def test_tunable_fields_come_from_FIELDS_and_others_are_refused():
+    """Every physical field of jaxtrack.FIELDS is tunable with default bounds around its paper
+    value; numerical ones and unknown names are refused with the allowed names listed."""
+    names = tuning.tunable_fields()
+    assert set(names) == {n for n, f in jt.FIELDS.items() if f.tunable}
+    assert {"contact_width", "stop_width", "g"}.isdisjoint(names)
+    assert {"K_g", "C_g", "F_p", "m_e", "K_alpha"} <= set(names)
+    for n in names:
+        lo, hi = jt.FIELDS[n].bounds
+        assert 0 < lo < float(getattr(VEH, n)) < hi, n  # the paper's value is inside
+    assert tu.check_vary("K,m_e") == ("K", "m_e")
+    for bad, why in (("contact_width", "not a design parameter"), ("g", "never varied"),
+                     ("stiffness", "not a VehicleParams field")):
+        with pytest.raises(ValueError, match=why) as e:
+            tu.make_problem(objective("yaw_peak"), VEH, vary=("K", bad))
+        assert f"'{bad}'" in str(e.value) and "K, m_b, J_bz" in str(e.value)
+    with pytest.raises(ValueError, match="stop_width"):
+        tu.make_problem(objective("yaw_peak"), VEH, vary=("K",), bounds={"stop_width": (1, 2)})
+    with pytest.raises(ValueError, match="'g'.*never varied"):
+        identify.identify_guide_spring(fields=("K_g", "g"))
+    with pytest.raises(ValueError, match="repeated"):
+        tu.check_vary("K,K_g,K_g")
+
+
+def test_jaxtrack_and_its_cli_do_not_import_tuning():
+    """The tune command imports tuning inside the command: no package-level cycle."""
+    code = ("import sys, jaxtrack, jaxtrack.cli, jaxtrack.cli.tune; "
+            "sys.exit(int('tuning' in sys.modules))")
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_gradient_wrt_a_named_field_is_a_central_difference(grad_problem):
+    """The gradient w.r.t. m_e (chosen by name; the same compiled step as K and K_g, only the
+    mask differs) against a central difference of the objective in kg, through the bounds."""
+    problem0, _ = grad_problem
+    problem, z = tu.make_problem(problem0.objective, VEH, vary=("K", "m_e"),
+                                 K0=problem0.param.K_start)
+    _, grad, sc = tu.value_and_grad(z, problem)
+    assert bool(np.all(sc.rollout.ok))
+    i = tuning.tunable_fields().index("m_e")
+    assert np.count_nonzero(np.asarray(grad["phys"])) == 1  # the others are masked
+    lo, hi = jt.FIELDS["m_e"].bounds
+    s = (float(VEH.m_e) - lo) / (hi - lo)
+    dJ_dme = float(grad["phys"][i]) / ((hi - lo) * s * (1 - s))  # [1/kg]
+    h = 0.05  # kg (m_e = 25 kg)
+    J = lambda m: float(tu.value_and_grad(
+        dict(z, phys=problem.param.fields.encode(values_of(VEH.replace(m_e=m)))), problem)[0])
+    fd = (J(25.0 + h) - J(25.0 - h)) / (2 * h)
+    assert abs(dJ_dme) > 1e-6
+    assert fd == pytest.approx(dJ_dme, rel=1e-5)
+
+
+def test_a_field_tuned_by_name_lowers_the_objective_inside_its_bounds():
+    """K_alpha alone (passive K from LQR kept fixed), in tight bounds and with large steps that
+    push it onto a bound: the objective falls, K_alpha stays inside, nothing else moves."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
+    lo, hi = 44e3, 48e3  # N/rad, around the paper's 46e3
+    res = tuning.tune(obj, vary="K_alpha", steps=4, optimizer=optax.sgd(3.0), log_every=0,
+                      bounds={"K_alpha": (lo, hi)})
+    K_alpha = float(res.vehicle.K_alpha)
+    assert lo < K_alpha < hi and K_alpha != 46e3
+    assert res.config["bounds"] == {"K_alpha": [lo, hi]}
+    assert res.config["units"] == {"K_alpha": "N/rad"}
+    # (measured: 1.06003 -> 1.05962: a 4 % range of K_alpha moves the peak a little)
+    assert res.final["objective"] < res.initial["objective"] - 2e-4
+    np.testing.assert_array_equal(res.controller.K, res.start_controller.K)
+    changed = [n for n, x in res.vehicle.as_floats().items() if x != VEH.as_floats()[n]]
+    assert changed == ["K_alpha"]
+    assert [r["K_alpha"] for r in res.history][0] == pytest.approx(46e3, rel=1e-12)
+
+
+# --- gain files -------------------------------------------------------------------------------
+
+def test_gain_files_name_their_columns(tmp_path, lqr_gain):
+    """A gain file's columns and rows are matched by name: a permuted file gives the same
+    controller; missing names, unknown names and a wrong shape are refused."""
+    c = jt.Controller(lqr_gain, u_max=1500.0)
+    path = tmp_path / "gain.toml"
+    path.write_text(jt.gain_to_toml(c))
+    back = jt.read_gain(path)
+    np.testing.assert_array_equal(back.K, c.K)
+    assert float(back.u_max) == 1500.0 and not back.lag
+    d = jt.gain_to_dict(c)
+    perm = [2, 0, 3, 1]
+    shuffled = dict(d, states=[d["states"][j] for j in perm], actuators=d["actuators"][::-1],
+                    K=np.asarray(d["K"])[::-1][:, perm].tolist(), tau_s=0.02)
+    (tmp_path / "shuffled.json").write_text(json.dumps(shuffled))
+    s = jt.read_gain(tmp_path / "shuffled.json")
+    np.testing.assert_array_equal(s.K, c.K)
+    assert s.lag and float(s.tau) == 0.02
+    for change, msg in ((dict(states=None), "'states' is missing"),
+                        (dict(states=d["states"][:3] + ["y_x"]), "unknown name 'y_x'"),
+                        (dict(K=d["K"][:3]), "shape"),
+                        (dict(gain=1), "unknown key 'gain'")):
+        bad = {k: v for k, v in dict(d, **change).items() if v is not None}
+        with pytest.raises(ValueError, match=msg):
+            jt.gain_from_dict(bad)
+
+
+def test_tune_result_as_gain_for_simulate_and_modes(tmp_path, short_track_file):
+    """A tune result reloaded by simulate --gain gives the same closed loop as the in-memory
+    gain (the same rollout), and modes --gain shows the eigenvalues of A - B K."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
+    res = tuning.tune(obj, vary="K", steps=1, optimizer="adam", log_every=0,
+                      out=tmp_path / "tuned")
+    sim = tmp_path / "sim"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert cli.main(["simulate", "--gain", str(tmp_path / "tuned"), "--track",
+                         str(short_track_file), "--speed", "20", "--no-plots",
+                         "--out", str(sim)]) == 0
+    got = jt.read_csv(sim / "active_vs_passive.csv")
+    summary = json.loads((sim / "summary.json").read_text())
+    assert summary["active"]["controller"]["kind"] == "gain"
+    ref = jt.simulate(VEH, jt.Track.from_toml(short_track_file), 20.0,
+                      controller=res.controller, dt_save=0.01,
+                      settings=jt.SolverSettings(guide_force_tol=0.01)).columns()
+    key = "guide_force_front_inner_N"
+    np.testing.assert_allclose(got[f"active_{key}"], ref[key], rtol=1e-9)  # CSV: 10 digits
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert cli.main(["modes", "--gain", str(tmp_path / "tuned" / "gain.toml"),
+                         "--json"]) == 0
+    rows = json.loads(buf.getvalue())["models"]["full"][str(tmp_path / "tuned" / "gain.toml")]
+    ss = jt.linearize(VEH, 20.0)
+    lam = np.linalg.eigvals(np.asarray(ss.A) - np.asarray(ss.B)
+                            @ np.asarray(ss.full_gain(res.controller.K)))
+    assert max(r["eigenvalue_real_1_s"] for r in rows) == pytest.approx(lam.real.max(),
+                                                                        rel=1e-9)
 
 
 # --- identification ---------------------------------------------------------------------------
@@ -407,7 +545,8 @@ def test_tuning_demo_five_speeds_bounded_actuator():
 
     obj = tuning.Objective.create("guide_force_front_inner_peak=1", cli_track(),
                                   (12.0, 14.0, 16.0, 18.0, 20.0), u_limit=1500.0)
-    res = tuning.tune(obj, vary="K", steps=40, learning_rate=0.1, log_every=10)
+    res = tuning.tune(obj, vary="K", steps=40, optimizer="adam", learning_rate=0.1,
+                      log_every=10)
     gf = "guide_force_front_inner_peak_N"
     assert res.final["worst_over_speeds"][gf] < res.initial["worst_over_speeds"][gf] - 50.0
     assert res.final["worst_over_speeds"]["actuator_force_peak_N"] <= 1500.0
@@ -420,7 +559,9 @@ def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
     obj = objective("guide_force_front_inner_peak=1,yaw_rate_rms=1", u_limit=900.0)
     problem, z = tu.make_problem(obj, VEH, vary=("K", "K_g"), K0=lqr_gain)
     _, grad, _ = tu.value_and_grad(z, problem)
-    dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=jnp.array([1.0, 0.0, 0.0]))
+    dz = dict(K=jnp.ones((4, 4)) / 4.0,
+              phys=jnp.zeros(len(tuning.tunable_fields())).at[
+                  tuning.tunable_fields().index("K_g")].set(1.0))
     _, tangent = jax.jvp(lambda x: tu.objective_value(x, problem, "forward"), (z,), (dz,))
     rev = sum(jnp.vdot(a, b) for a, b in zip(jax.tree_util.tree_leaves(grad),
                                              jax.tree_util.tree_leaves(dz), strict=True))
@@ -429,13 +570,14 @@ def test_gradients_at_the_tuning_tolerance_agree_with_forward_mode(lqr_gain):
 
 @pytest.mark.slow
 def test_lbfgs_and_full_state_feedback_tune():
-    """optax L-BFGS (its line search differentiates tuning.tune.loss), and a (4, 20) gain on
+    """optax L-BFGS (its line search differentiates tuning.optimize.loss), and a (4, 20) gain on
     all plant states together with K_g."""
     obj = objective("guide_force_front_inner_peak=1", u_limit=1500.0)
     res = tuning.tune(obj, vary="K", steps=3, optimizer="lbfgs", log_every=0)
     assert res.final["objective"] < res.initial["objective"]
     assert res.config["optimizer"].startswith("lbfgs")
-    res = tuning.tune(obj, vary="K,K_g", feedback="full", steps=3, log_every=0)
+    res = tuning.tune(obj, vary="K,K_g", feedback="full", steps=3, optimizer="adam",
+                      log_every=0)
     assert np.shape(res.design.K) == (4, 20)
     assert res.final["objective"] < res.initial["objective"] and res.final["stable"]
-    assert float(res.design.K_g) != float(VEH.K_g)
+    assert res.design.value("K_g") != float(VEH.K_g)

@@ -28,7 +28,7 @@ and speeds are array leaves, so one compiled function serves every objective of 
 A rollout that fails (``Rollout.ok`` false: a non-finite state, a step stiffer than the
 exponential integrator's squaring budget, an adaptive solver's failure) is data, not an
 exception: its states and loads are replaced by zeros before anything is computed from them,
-its cost by :data:`FAIL_COST`, and the caller (:mod:`tuning.tune`) zeroes its gradient.
+its cost by :data:`FAIL_COST`, and the caller (:mod:`tuning.optimize`) zeroes its gradient.
 
 Integration: :data:`TUNING_SETTINGS` (jaxtrack's exponential integrator on a fixed grid; see
 :func:`tuning_settings` for its step). It is a ``lax.scan``, so reverse mode (``jax.grad``) and
@@ -79,8 +79,8 @@ FORCE_PEAKS = tuple(m for m in PEAKS if m.startswith("guide_force"))
 FAIL_COST = 1e3
 #: The printed weights of eq. (10) (section 4): Q = diag(1, 4, 5, 1) on [y, dy, phi, dphi]
 #: [1/m^2, s^2/m^2, 1/rad^2, s^2/rad^2] and R = 1e-10 I [1/N^2].
-PAPER_Q_DIAG = (1.0, 4.0, 5.0, 1.0)
-PAPER_R = 1e-10
+PAPER_Q_DIAG = jt.paper.Q_DIAG_PRINTED  # from the one home of the printed numbers
+PAPER_R = jt.paper.R
 #: Default speed set of the robust objectives [m/s] (the paper's Figure 5 range).
 DEFAULT_SPEEDS = (12.0, 14.0, 16.0, 18.0, 20.0)
 #: Default integration settings of tuning runs: jaxtrack's exponential integrator (the linear
@@ -502,7 +502,7 @@ def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None) -
 
     Failed rollouts (``rollout.ok`` false) cost :data:`FAIL_COST`; the cost is then a
     constant, but a gradient taken through the failed solve may still be non-finite and must
-    be discarded by the caller (see :func:`tuning.tune.value_and_grad`).
+    be discarded by the caller (see :func:`tuning.optimize.value_and_grad`).
     """
     o = objective
     r = _rollout(o, vehicle, controller, speed, adjoint)

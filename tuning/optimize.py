@@ -1,31 +1,33 @@
-"""Gradient-based tuning of the guidance: any optax optimiser over the gain and the guide springs.
+"""Gradient-based tuning of the guidance: any optax optimiser over the gain and the vehicle.
 
-Decision variables (any subset, :data:`VARIABLES`):
+Decision variables (``vary``: ``"K"`` and/or any physical :class:`jaxtrack.VehicleParams`
+field by name, :func:`tuning.fields.tunable_fields`):
 
 * ``K``: the feedback gain, (4, 4) on the body states or (4, 20) on all plant states
   (``feedback="body"`` / ``"full"``), started from the LQR gain of the printed weights at the
   design speed, from zero, from the paper's printed gain, or from a given matrix. It is
   optimised as ``K = K_0 + z * c``, ``c`` the column RMS of the LQR gain (N/m, N s/m, N/rad,
   N s/rad), so that one unit of ``z`` is the LQR's own size in every column.
-* ``K_g``, ``C_g``, ``F_p``: the guide-spring stiffness [N/m], damping [N s/m] and preload [N],
-  kept inside their bounds by ``x = lo + (hi - lo) sigmoid(z)`` (:data:`DEFAULT_BOUNDS`).
+* any physical field (``K_g``, ``C_g``, ``F_p``, ``m_e``, ``K_alpha``, ...), in its unit from
+  :data:`jaxtrack.FIELDS`, kept inside its bounds (``Field.bounds``, or ``bounds=``) by
+  ``x = lo + (hi - lo) sigmoid(z)`` (:class:`tuning.fields.FieldMap`). A numerical field
+  (``contact_width``, ``stop_width``) or ``g`` is refused by name.
 
-The unvaried variables stay in the parameter vector with a zero mask, so every choice of
-``vary`` shares one compiled function. Each step evaluates every speed of the objective in one
-vmapped ``value_and_grad``; a speed whose solve failed costs ``FAIL_COST`` and its gradient is
-discarded (a failed solve can leave NaN in its gradient however its cost is masked), so one bad
-candidate cannot end a run; ``on_failure="revert"`` additionally returns to the best point so
-far when any speed failed. The result is the best point (lowest objective with every speed
-successful), its exact report, and the history of every step.
+Every tunable field stays in the parameter vector, the unvaried ones with a zero mask, so every
+choice of ``vary`` shares one compiled function (reverse mode costs the same whatever the mask;
+forward mode would pay one tangent per tunable field). Each step evaluates every speed of the
+objective in one vmapped ``value_and_grad``; a speed whose solve failed costs ``FAIL_COST``
+and its gradient is discarded (a failed solve can leave NaN in its gradient however its cost is
+masked), so one bad candidate cannot end a run; ``on_failure="revert"`` additionally returns to
+the best point so far when any speed failed. The result is the best point (lowest objective
+with every speed successful), its exact report, and the history of every step.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,61 +39,29 @@ import optax
 
 import jaxtrack as jt
 
+from .fields import FieldMap, check_fields, tunable_fields, values_of
 from .objectives import FAIL_COST, Objective, aggregate_costs, report, speed_cost
+from .result import Design, TuneResult, speed_cost_key
 
-VARIABLES = ("K", "K_g", "C_g", "F_p")
-PHYSICAL = ("K_g", "C_g", "F_p")
-UNITS = {"K_g": "N/m", "C_g": "N*s/m", "F_p": "N"}
-#: Bounds of the guide-spring variables: stiffness [N/m], damping [N s/m], preload [N].
-DEFAULT_BOUNDS = {"K_g": (50e3, 1e6), "C_g": (1e3, 1e5), "F_p": (500.0, 1e4)}
 K_STARTS = ("lqr", "zero", "paper")
 FEEDBACKS = ("body", "full")
-
-
-class Design(eqx.Module):
-    """Values of the decision variables: gain ``K`` [N per state unit] and spring parameters."""
-
-    K: Any
-    K_g: Any
-    C_g: Any
-    F_p: Any
-
-    def vehicle(self, base):
-        """``base`` (:class:`jaxtrack.VehicleParams`) with this design's spring parameters."""
-        return base.replace(K_g=self.K_g, C_g=self.C_g, F_p=self.F_p)
-
-    def controller(self, template):
-        """A :class:`jaxtrack.Controller` with this gain and ``template``'s limit and lag."""
-        return jt.Controller(self.K, u_max=template.u_max, tau=template.tau, lag=template.lag)
-
-    def as_dict(self) -> dict[str, Any]:
-        return dict(K=np.asarray(self.K).tolist(), K_g=float(self.K_g), C_g=float(self.C_g),
-                    F_p=float(self.F_p))
 
 
 class Parametrization(eqx.Module):
     """The map from unconstrained parameters ``z = {"K", "phys"}`` to a :class:`Design`."""
 
     K_start: Any  # (4, n) [N per state unit]
-    K_scale: Any  # (n,) column scales
-    lower: Any  # (3,) bounds of K_g, C_g, F_p
-    upper: Any
-    base: Any  # (3,) values of the unvaried spring parameters
+    K_scale: Any  # (4, n) scale of each gain entry [N per state unit]
     mask_K: Any  # 1.0 if K is varied
-    mask_phys: Any  # (3,) 1.0 where a spring parameter is varied
-    vary: tuple[str, ...] = eqx.field(static=True)
+    fields: FieldMap  # every tunable field, the varied ones by its mask
 
     def decode(self, z) -> Design:
         K = self.K_start + self.mask_K * z["K"] * self.K_scale
-        phys = self.lower + (self.upper - self.lower) * jax.nn.sigmoid(z["phys"])
-        phys = jnp.where(self.mask_phys > 0, phys, self.base)
-        return Design(K, phys[0], phys[1], phys[2])
+        return Design(K, self.fields.values(z["phys"]))
 
     def encode(self, d: Design):
-        phys = jnp.stack([jnp.asarray(d.K_g), jnp.asarray(d.C_g), jnp.asarray(d.F_p)])
-        frac = jnp.clip((phys - self.lower) / (self.upper - self.lower), 1e-12, 1 - 1e-12)
         return {"K": (jnp.asarray(d.K) - self.K_start) / self.K_scale,
-                "phys": jnp.log(frac) - jnp.log1p(-frac)}
+                "phys": self.fields.encode(d.phys)}
 
 
 class Problem(eqx.Module):
@@ -177,6 +147,9 @@ def _update(optimizer, grad, state, z, value, problem, shrink):
 
 
 OPTIMIZERS = ("adam", "lbfgs")
+# One instance: the optimiser is a static argument of the compiled update, and L-BFGS's update
+# holds the line search's gradient evaluations, so a new instance per run would recompile them.
+_LBFGS = optax.lbfgs()
 
 
 def default_optimizer(steps: int, learning_rate: float = 0.05) -> optax.GradientTransformation:
@@ -186,11 +159,11 @@ def default_optimizer(steps: int, learning_rate: float = 0.05) -> optax.Gradient
 
 def _optimizer(optimizer, steps: int, learning_rate: float):
     """``(transformation, name)`` from an optax transformation or a name of OPTIMIZERS."""
-    if optimizer is None or optimizer == "adam":
+    if optimizer == "adam":
         return (default_optimizer(steps, learning_rate),
                 f"adam(cosine decay {learning_rate:g} -> {0.1 * learning_rate:g})")
-    if optimizer == "lbfgs":
-        return optax.lbfgs(), "lbfgs(zoom line search)"
+    if optimizer is None or optimizer == "lbfgs":
+        return _LBFGS, "lbfgs(zoom line search)"
     if isinstance(optimizer, str):
         raise ValueError(f"optimizer must be one of {OPTIMIZERS} or an optax transformation, "
                          f"got {optimizer!r}")
@@ -228,138 +201,50 @@ def initial_gain(vehicle, start, *, feedback: str = "body", design_speed: float 
     return K0, K_lqr
 
 
-def _column_scale(K_lqr):
+SCALINGS = ("column", "entry")
+
+
+def gain_scale(K_lqr, scaling: str = "column") -> np.ndarray:
+    """The (4, n) scale of each gain entry: one unit of ``z`` is this much gain.
+
+    ``"column"``: the column RMS of ``K_lqr`` (the same for the four actuators); ``"entry"``:
+    each entry's own magnitude in ``K_lqr``, at least 10 % of its column RMS (so a small
+    entry is not frozen), which makes ``z`` a relative change of the gain.
+    """
+    if scaling not in SCALINGS:
+        raise ValueError(f"scaling must be one of {SCALINGS}, got {scaling!r}")
+    K_lqr = np.asarray(K_lqr, dtype=float)
     c = np.sqrt(np.mean(K_lqr**2, axis=0))
-    return np.where(c > 1e-9 * c.max(), c, c.max())
+    c = np.where(c > 1e-9 * c.max(), c, c.max())
+    if scaling == "column":
+        return np.broadcast_to(c, K_lqr.shape).copy()
+    return np.maximum(np.abs(K_lqr), 0.1 * c)
 
 
-def _check_vary(vary) -> tuple[str, ...]:
-    if isinstance(vary, str):
-        vary = [v.strip() for v in vary.split(",") if v.strip()]
-    vary = tuple(vary)
-    bad = [v for v in vary if v not in VARIABLES]
-    if bad or not vary:
-        raise ValueError(f"vary = {vary}: choose one or more of {VARIABLES}")
-    return vary
+def check_vary(vary) -> tuple[str, ...]:
+    """``vary`` as a tuple: ``"K"`` and/or tunable field names (a ``ValueError`` names any
+    other and lists the allowed ones)."""
+    return check_fields(vary, extra=("K",), what="vary")
 
 
 def make_problem(objective: Objective, vehicle, *, vary=("K",), K0=None, K_scale=None,
                  bounds=None, u_max: float = math.inf, tau: float = 0.0):
     """The :class:`Problem` and starting ``z`` for a design started at ``vehicle`` and ``K0``.
 
-    ``K_scale`` (n,) sets the gain's column scales (default: the column RMS of ``K0``, or 1e5
-    where that is zero).
+    ``K_scale`` (4, n), or (n,) per column, sets the gain's scales (default: the column RMS of
+    ``K0``, or 1e5 where that is zero).
     """
-    vary = _check_vary(vary)
+    vary = check_vary(vary)
     K0 = np.zeros((4, 4)) if K0 is None else np.asarray(K0, dtype=float)
     if K_scale is None:
-        K_scale = _column_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
-    b = dict(DEFAULT_BOUNDS)
-    for name, lohi in (bounds or {}).items():
-        if name not in PHYSICAL:
-            raise ValueError(f"bounds: unknown variable {name!r}; bounded ones: {PHYSICAL}")
-        b[name] = tuple(float(x) for x in lohi)
-    lo = np.array([b[n][0] for n in PHYSICAL])
-    hi = np.array([b[n][1] for n in PHYSICAL])
-    base = np.array([float(getattr(vehicle, n)) for n in PHYSICAL])
-    for i, n in enumerate(PHYSICAL):
-        if not 0 < lo[i] < hi[i] < math.inf:
-            raise ValueError(f"bounds of {n} = ({lo[i]}, {hi[i]}) {UNITS[n]}: need "
-                             "0 < lower < upper < inf")
-        if n in vary and not lo[i] < base[i] < hi[i]:
-            raise ValueError(f"the starting {n} = {base[i]} {UNITS[n]} is outside its bounds "
-                             f"({lo[i]}, {hi[i]})")
+        K_scale = gain_scale(K0) if np.any(K0) else np.full(K0.shape[1], 1e5)
+    K_scale = np.broadcast_to(np.asarray(K_scale, dtype=float), K0.shape)
+    fields = FieldMap.create(vehicle, vary, bounds=bounds)
     f = lambda x: jnp.asarray(x, dtype=float)
-    param = Parametrization(f(K0), f(K_scale), f(lo), f(hi), f(base),
-                            f(1.0 if "K" in vary else 0.0),
-                            f([1.0 if n in vary else 0.0 for n in PHYSICAL]), vary)
+    param = Parametrization(f(K0), f(K_scale), f(1.0 if "K" in vary else 0.0), fields)
     template = jt.Controller(K0, u_max=u_max, tau=tau, lag=bool(tau != 0))  # tau < 0: error
-    z0 = param.encode(Design(f(K0), *(f(x) for x in base)))
+    z0 = param.encode(Design(f(K0), f(values_of(vehicle))))
     return Problem(param, objective, vehicle, template), z0
-
-
-@dataclass
-class TuneResult:
-    """Outcome of :func:`tune`.
-
-    Attributes:
-        design: the best :class:`Design` (numbers as NumPy).
-        vehicle: the base vehicle with the design's spring parameters.
-        controller: the tuned :class:`jaxtrack.Controller`.
-        initial: exact report of the starting design (:func:`tuning.objectives.report`).
-        final: exact report of the best design.
-        history: one dict per step (objective, exact objective, gradient norm, variables...).
-        config: the run's settings (JSON-friendly).
-        objective: the (normalised) :class:`tuning.Objective` that was minimised (None when
-            reloaded by :func:`load_result`; its scales are in ``config``).
-    """
-
-    design: Design
-    vehicle: Any
-    controller: Any
-    initial: dict[str, Any]
-    final: dict[str, Any]
-    history: list[dict[str, Any]] = field(default_factory=list)
-    config: dict[str, Any] = field(default_factory=dict)
-    objective: Any = None
-
-    def table(self) -> str:
-        """Starting versus tuned design, worst over the speeds, as text."""
-        rows = [("objective (exact peaks)", "objective_exact", 1.0, ""),
-                ("objective (smooth)", "objective", 1.0, "")]
-        lines = [f"{'':34s}{'start':>14s}{'tuned':>14s}"]
-        for label, key, scale, unit in rows:
-            lines.append(f"{label:34s}{self.initial[key] * scale:14.6g}"
-                         f"{self.final[key] * scale:14.6g} {unit}")
-        for m in self.initial["worst_over_speeds"]:
-            a, b = self.initial["worst_over_speeds"][m], self.final["worst_over_speeds"][m]
-            lines.append(f"{m:34s}{a:14.6g}{b:14.6g}")
-        lines.append(f"{'max closed-loop abscissa_1_s':34s}{self.initial['max_abscissa_1_s']:14.4f}"
-                     f"{self.final['max_abscissa_1_s']:14.4f}")
-        lines.append(f"{'stable':34s}{self.initial['stable']!s:>14s}{self.final['stable']!s:>14s}")
-        return "\n".join(lines)
-
-    def save(self, out: str | Path) -> None:
-        """Write ``history.csv``, ``history.json``, ``result.json`` and ``vehicle.toml``.
-
-        The four files replace the previous result in ``out`` as a set
-        (:class:`jaxtrack.OutputDir`: written aside, renamed into place at the end).
-        """
-        with jt.OutputDir(out, option="out", command="tuning.TuneResult.save") as od:
-            self.write_to(od)
-
-    def write_to(self, od) -> None:
-        """Write the four files of :meth:`save` into an open :class:`jaxtrack.OutputDir`."""
-        if self.history:
-            cols = {k: np.array([float(r[k]) for r in self.history]) for k in self.history[0]}
-            jt.write_csv(od / "history.csv", cols)
-        jt.write_json(od / "history.json", self.history)
-        jt.write_json(od / "result.json", dict(
-            design=self.design.as_dict(), controller=dict(
-                K=np.asarray(self.controller.K).tolist(), u_max=float(self.controller.u_max),
-                tau=float(self.controller.tau), lag=bool(self.controller.lag)),
-            vehicle=self.vehicle.as_floats(), initial=self.initial, final=self.final,
-            config=self.config))
-        jt.write_text(od / "vehicle.toml", self.vehicle.to_toml())
-
-
-def load_result(path: str | Path) -> TuneResult:
-    """Reload a :class:`TuneResult` saved by :meth:`TuneResult.save` (or ``jaxtrack tune``)."""
-    path = Path(path)
-    try:
-        data = json.loads((path / "result.json").read_text())
-        history = json.loads((path / "history.json").read_text())
-    except FileNotFoundError as e:
-        raise ValueError(f"{path}: not a tuning result directory ({e.filename} missing)"
-                         ) from None
-    d = data["design"]
-    design = Design(np.asarray(d["K"]), d["K_g"], d["C_g"], d["F_p"])
-    vehicle = jt.VehicleParams.paper().replace(**data["vehicle"])
-    c = data["controller"]
-    u_max = math.inf if c["u_max"] is None else c["u_max"]
-    controller = jt.Controller(np.asarray(c["K"]), u_max=u_max, tau=c["tau"], lag=c["lag"])
-    return TuneResult(design, vehicle, controller, data["initial"], data["final"], history,
-                      data["config"])
 
 
 def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dict[str, Any]:
@@ -377,13 +262,15 @@ def _row(step, value, grad, sc, design: Design, vary, elapsed, objective) -> dic
                actuator_force_peak_N=float(ex[:, INDEX["actuator_force_peak_N"]].max()),
                guide_force_peak_N=float(ex[:, INDEX["guide_force_peak_N"]].max()),
                n_failed=int((~ok).sum()), time_s=float(elapsed))
+    row.update({speed_cost_key(v): float(c) for v, c in zip(
+        np.asarray(objective.speeds), np.asarray(sc.cost), strict=True)})
     if "K" in vary:
         K = np.asarray(design.K)
         row.update({f"K_{i}_{j}": float(K[i, j]) for i in range(K.shape[0])
                     for j in range(K.shape[1])})
-    for n in PHYSICAL:
-        if n in vary:
-            row[n] = float(getattr(design, n))
+    for n in vary:
+        if n != "K":
+            row[n] = design.value(n)
     return row
 
 
@@ -391,22 +278,30 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
          design_speed: float = 20.0, bounds: dict | None = None, optimizer=None,
          learning_rate: float = 0.05, steps: int = 50, log_every: int = 10,
          out: str | Path | None = None, normalize: bool = True, u_max: float = math.inf,
-         tau: float = 0.0, on_failure: str = "revert", log=None) -> TuneResult:
+         tau: float = 0.0, on_failure: str = "revert", log=None,
+         scaling: str = "column") -> TuneResult:
     """Minimise ``objective`` over the decision variables ``vary`` with an optax optimiser.
 
     Args:
         objective: a :class:`tuning.Objective` (speeds, track, weights, limits).
-        vary: subset of :data:`VARIABLES` (a tuple, or ``"K,K_g"``).
+        vary: ``"K"`` and/or physical :class:`jaxtrack.VehicleParams` fields by name (a
+            tuple, or ``"K,K_g,m_e"``; :func:`tuning.fields.tunable_fields` lists them).
         vehicle: the base :class:`jaxtrack.VehicleParams` (default: the paper's).
         K0: starting gain: ``"lqr"``, ``"zero"``, ``"paper"`` or a (4, n) matrix; also the
             gain of a run that does not vary K (use ``"zero"`` for a passive run).
         feedback: ``"body"`` (K 4x4 on the body states) or ``"full"`` (4x20).
         design_speed: speed of the LQR design [m/s] (start and column scales).
-        bounds: ``{"K_g": (lo, hi), ...}`` overriding :data:`DEFAULT_BOUNDS`.
-        optimizer: any optax ``GradientTransformation``, or ``"adam"`` (default:
-            :func:`default_optimizer`) or ``"lbfgs"`` (``optax.lbfgs()``, whose line search
-            differentiates :func:`loss`, i.e. reuses the sanitised gradient).
-        learning_rate: of the default optimiser.
+        bounds: ``{"K_g": (lo, hi), ...}`` [each field's unit] overriding the defaults of
+            :data:`jaxtrack.FIELDS` (``Field.bounds``).
+        optimizer: any optax ``GradientTransformation``, or ``"lbfgs"`` (the default:
+            ``optax.lbfgs()`` with its zoom line search, which differentiates :func:`loss`,
+            i.e. reuses the sanitised gradient) or ``"adam"`` (:func:`default_optimizer`).
+            L-BFGS is the default because it converges in far fewer steps: on the CLI's
+            default problem (docs/tuning.md, "Convergence") 4 steps (14 gradient
+            evaluations) to 90 % of the final improvement, against 70 for Adam at 0.05 and
+            25 at 0.2; its compiled update holds the line search's own gradient, one more
+            compilation of the rollout's gradient than Adam.
+        learning_rate: of Adam (``optimizer="adam"``).
         steps: optimiser steps (one vmapped gradient over the speeds each, plus the line
             search's evaluations for L-BFGS).
         log_every: print a progress line to ``log`` every this many steps (0: never).
@@ -420,6 +315,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         on_failure: ``"revert"`` (when any speed fails: return to the best point, restart the
             optimiser's state and halve its steps from then on) or ``"continue"``.
         log: stream for the progress lines (default: ``sys.stderr`` at the time of the call).
+        scaling: the gain's variable scaling, ``"column"`` or ``"entry"`` (:func:`gain_scale`).
 
     Returns:
         A :class:`TuneResult` with the best design (lowest objective, every speed solved).
@@ -428,12 +324,13 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         raise ValueError(f"on_failure must be 'revert' or 'continue', got {on_failure!r}")
     if steps < 0:
         raise ValueError(f"steps = {steps} must be >= 0")
-    vary = _check_vary(vary)
+    vary = check_vary(vary)
     log = sys.stderr if log is None else log
     vehicle = jt.VehicleParams.paper() if vehicle is None else vehicle
     K_start, K_lqr = initial_gain(vehicle, K0, feedback=feedback, design_speed=design_speed)
     problem, z = make_problem(objective, vehicle, vary=vary, K0=K_start,
-                              K_scale=_column_scale(K_lqr), bounds=bounds, u_max=u_max, tau=tau)
+                              K_scale=gain_scale(K_lqr, scaling), bounds=bounds, u_max=u_max,
+                              tau=tau)
     t_start = time.perf_counter()
     value, grad, sc = value_and_grad(z, problem)
     if normalize:
@@ -449,10 +346,12 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
     optimizer, optimizer_name = _optimizer(optimizer, steps, learning_rate)
     state = optimizer.init(z)
     history, best, shrink = [], (float(value), z, sc), 1.0
+    evaluations = 1  # gradient evaluations of the optimisation so far (line searches included)
     for step in range(steps + 1):
         design = problem.param.decode(z)
         history.append(_row(step, value, grad, sc, design, vary,
                             time.perf_counter() - t_start, objective))
+        history[-1]["evaluations"] = evaluations
         all_ok = bool(np.all(np.asarray(sc.rollout.ok)))
         if all_ok and float(value) < best[0]:
             best = (float(value), z, sc)
@@ -470,16 +369,20 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
             value, grad, sc = value_and_grad(z, problem)
         z, state = _update(optimizer, grad, state, z, value, problem, jnp.asarray(shrink))
         value, grad, sc = value_and_grad(z, problem)
+        ls = optax.tree_utils.tree_get(state, "num_linesearch_steps")  # L-BFGS's zoom search
+        evaluations += 1 + (0 if ls is None else int(ls))
     _, z_best, sc_best = best
     d = problem.param.decode(z_best)
-    design = Design(*(np.asarray(x) for x in (d.K, d.K_g, d.C_g, d.F_p)))
+    design = Design(np.asarray(d.K), np.asarray(d.phys))
     veh, ctrl = d.vehicle(vehicle), d.controller(problem.template)
     final = report(objective, veh, ctrl, sc_best)
     config = dict(vary=list(vary), steps=steps, K0=K0 if isinstance(K0, str) else "matrix",
                   feedback=feedback, design_speed_m_s=design_speed,
-                  bounds={n: list(DEFAULT_BOUNDS[n] if not bounds or n not in bounds
-                                  else bounds[n]) for n in PHYSICAL},
-                  optimizer=optimizer_name,
+                  bounds={n: [float(problem.param.fields.lower[i]),
+                                  float(problem.param.fields.upper[i])]
+                          for i, n in enumerate(tunable_fields()) if n in vary},
+                  units={n: jt.FIELDS[n].unit for n in vary if n != "K"},
+                  optimizer=optimizer_name, scaling=scaling,
                   learning_rate=learning_rate, normalize=normalize,
                   u_max_N=u_max, tau_s=tau, objective=dict(
                       terms=objective.terms, aggregate=objective.aggregate,
@@ -495,13 +398,13 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                       offsets=np.asarray(objective.offsets).tolist(),
                       temperatures=np.asarray(objective.temperatures).tolist()),
                   wall_time_s=time.perf_counter() - t_start)
-    result = TuneResult(design, veh, ctrl, initial, final, history, config, objective)
+    result = TuneResult(design, veh, ctrl, initial, final, history, config, objective,
+                        d0.vehicle(vehicle), d0.controller(problem.template))
     if out is not None:
         result.save(out)
     return result
 
 
-__all__ = ["VARIABLES", "DEFAULT_BOUNDS", "Design", "Parametrization", "Problem",
-           "TuneResult", "tune", "load_result", "make_problem", "value_and_grad", "loss",
-           "objective_value",
-           "initial_gain", "default_optimizer"]
+__all__ = ["check_vary", "Parametrization", "Problem", "tune", "make_problem", "value_and_grad",
+           "loss", "objective_value", "initial_gain", "gain_scale", "default_optimizer",
+           "Design", "TuneResult"]
