@@ -177,8 +177,10 @@ def run_active(args: argparse.Namespace, controller, vehicle, track, settings, p
     from jaxtrack.cli import status
 
     t0 = time.perf_counter()
-    with status.step("simulate", f"running the active rollout (--controller "
-                     f"{args.controller}; it compiles on first use)"):
+    what = (f"--gain {args.gain}" if getattr(args, "gain", None) is not None
+            else f"--controller {args.controller}")
+    with status.step("simulate", f"running the active rollout ({what}; it compiles on "
+                     "first use)"):
         active = jt.simulate(vehicle, track, args.speed, controller=controller,
                              dt_save=args.dt_save, settings=settings)
         active.t.block_until_ready()

@@ -129,11 +129,12 @@ def run(args: argparse.Namespace) -> int:
              else jt.Track.paper())
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
                                  rtol=args.rtol)
-    if args.controller == "none":
+    if args.controller == "none" and args.gain is None:
         controller = None
     else:
-        with status.step("simulate", f"designing the controller (--controller "
-                         f"{args.controller})"):
+        what = (f"--gain {args.gain}" if args.gain is not None
+                else f"--controller {args.controller}")
+        with status.step("simulate", f"designing the controller ({what})"):
             controller = active.make_controller(args, vehicle, args.speed)
 
     with jt.OutputDir(args.out, option="--out", command="jaxtrack simulate") as out:
