@@ -202,6 +202,34 @@ def test_simulate_options_fail_before_the_run(tmp_path, capsys, no_work, extra, 
     assert not out.exists()
 
 
+@pytest.mark.parametrize("extra, words", [
+    # item 1: a save grid of fewer than 3 samples, named with the option that sets it
+    (["--dt-save", "100"], ["--dt-save 100.0 s", "fewer than 3 samples", "12 s run",
+                            "--dt-save <= 6 s"]),
+    (["--speed", "1e6"], ["--dt-save 0.01 s", "--speed 1e+06 m/s", "0.00024 s run"]),
+    (["--dt-save", "7", "--speed", "40"], ["--dt-save 7.0 s", "6 s run", "--speed 40 m/s"]),
+])
+def test_a_save_grid_of_one_sample_is_refused_before_the_run(tmp_path, capsys, no_work,
+                                                             extra, words):
+    out = tmp_path / "o"
+    err = _fails(["simulate", "--no-plots", "--out", str(out), *extra], capsys)
+    for w in words:
+        assert w in err, (w, err)
+    assert not out.exists()
+
+
+def test_sweep_values_that_cannot_run_are_refused_before_the_sweep(tmp_path, capsys, no_work):
+    """Items 8-9 on the command line: a NaN or non-positive grid value is a typing error,
+    refused naming the option, the value and the unit (the library flags such members)."""
+    for extra, words in ((["--param", "K_g=150e3,nan"], ["--param K_g", "nan N/m"]),
+                         (["--param", "m_e=25,-1"], ["--param m_e", "-1.0 kg", "positive"]),
+                         (["--speeds", "0,20"], ["--speeds", "0.0 m/s", "positive"]),
+                         (["--param", "smoothing=-2"], ["--param smoothing", "-2.0 m"])):
+        err = _fails(["sweep", "--no-progress", "--out", str(tmp_path / "o"), *extra], capsys)
+        assert all(w in err for w in words), err
+    assert not (tmp_path / "o").exists()
+
+
 def test_out_is_checked_before_the_run(tmp_path, capsys, no_work):
     """Item 6: --out a file, or under a file, fails at once naming --out."""
     f = tmp_path / "file"
@@ -271,7 +299,9 @@ def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys,
     track = short_track_file
     d = tmp_path / "D"
     # tsit5: the cheapest compile (the outputs, not the integrator, are under test here)
-    base = ["simulate", "--track", str(track), "--dt-save", "0.05", "--solver", "tsit5",
+    # --dt-save 0.07 s does not divide the runs (3 s, 4 s): saved at the spacing that does,
+    # t1 / ceil(t1 / 0.07), and that spacing is recorded beside the one asked (item 1)
+    base = ["simulate", "--track", str(track), "--dt-save", "0.07", "--solver", "tsit5",
             "--out", str(d)]
     assert main([*base, "--speed", "20"]) == 0
     assert "figure3.png" in visible(d) and "figure2_track.png" in visible(d)
@@ -279,6 +309,11 @@ def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys,
     assert visible(d) == ["summary.json", "timeseries.csv", "vehicle.toml"]
     summary = json.loads((d / "summary.json").read_text())
     assert summary["speed_m_s"] == 15.0
+    t = jt.read_csv(d / "timeseries.csv")["t_s"]
+    assert len(t) == 58 + 1 and t[-1] == pytest.approx(4.0, abs=1e-12)
+    np.testing.assert_allclose(np.diff(t), 4.0 / 58, rtol=0, atol=1e-8)  # CSV digits
+    assert summary["run"]["dt_save_s"] == pytest.approx(4.0 / 58, rel=1e-9)
+    assert summary["run"]["dt_save_requested_s"] == 0.07
     assert summary["steady_design"] == {"segment": 2, "type": "arc", "length_m": 30.0,
                                         "radius_m": 720.0, "cant_m": 0.09,
                                         "direction": "left"}
@@ -286,3 +321,42 @@ def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys,
     before = {p: (d / p).read_bytes() for p in visible(d)}
     assert main([*base, "--controller", "lqr", "--q", "1,2,3"]) == 2
     assert {p: (d / p).read_bytes() for p in visible(d)} == before
+
+
+def test_interrupted_cli_sweep_writes_complete_files_and_exits_130(tmp_path, capsys,
+                                                                   monkeypatch,
+                                                                   short_track_file):
+    """Item 4 (Ctrl-C): the sweep command interrupted after its first chunk exits 130 and
+    leaves a complete set (every row, the unfinished runs failed and NaN), nothing half
+    written. The interrupt is raised from the progress report, as a Ctrl-C between chunks."""
+    from jaxtrack.studies import sweep as _sweep
+
+    real, calls = _sweep._progress, []
+
+    def interrupt(done, total, chunk, *a, **k):
+        real(done, total, chunk, *a, **k)
+        calls.append(chunk)
+        if chunk == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(_sweep, "_progress", interrupt)
+    d = tmp_path / "D"
+    # the chunk shape (3, histories) of tests/test_sweep.py's chunked sweep: compiled once
+    with pytest.warns(RuntimeWarning, match="sweep interrupted"):
+        status = main(["sweep", "--track", str(short_track_file), "--param", "K_g=200e3,240e3",
+                       "--speeds", "15,20", "--n-save", "241", "--chunk-size", "3",
+                       "--histories", "--no-plots", "--no-progress", "--out", str(d)])
+    err = capsys.readouterr().err
+    assert status == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert visible(d) == ["axes.json", "histories.csv", "summary.json", "sweep.csv"]
+    assert hidden(d) == []
+    assert json.loads((d / ".jaxtrack-outputs.json").read_text())["state"] == "complete"
+    cols = jt.read_csv(d / "sweep.csv")
+    assert len(cols["failed"]) == 4 and cols["failed"][-1] == 1.0
+    ok = cols["failed"] == 0.0
+    assert np.isfinite(cols["peak_y_body_m"][ok]).all()
+    assert np.isnan(cols["peak_y_body_m"][~ok]).all()
+    hist = jt.read_csv(d / "histories.csv")
+    assert len(hist["t_s"]) == 4 * 241  # every row written
+    assert json.loads((d / "axes.json").read_text())["info"]["interrupted"] is True

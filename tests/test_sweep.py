@@ -59,14 +59,15 @@ def _rel(a, b):
 @pytest.mark.parametrize("kwargs, match", [
     ({"K_gg": [1.0]}, "unknown field 'K_gg'"),
     ({"K_g": []}, r"K_g is empty; give at least one value in N/m"),
-    ({"K_g": [240e3, float("nan")]}, r"K_g = nan N/m is not finite"),
+    # a grid with no member that can be run (one bad member is flagged instead: item 9)
+    ({"K_g": [float("nan")]}, r"no member can be run: K_g = nan N/m is not finite"),
     ({"l_x": [[1.0, 2.0]]}, r"l_x must be a 1-D array of values in m, got shape \(1, 2\)"),
-    ({"F_p": [3000.0, -1.0]}, r"F_p = -1.0 N must be positive"),
+    ({"F_p": [-1.0]}, r"F_p = -1.0 N must be positive"),
     ({"kinds": [1.0]}, "'kinds' is static configuration"),
     ({"rtol": [1e-6]}, "static solver setting"),
     ({"cant_base": [1.7]}, "'cant_base' is only read when a Track is built"),
     ({"seg_length": [1.0]}, "per-segment array"),
-    ({"speeds": [0.0, 12.0]}, r"speed = 0.0 m/s must be positive"),
+    ({"speeds": [0.0, -12.0]}, r"speed = 0.0 m/s must be positive"),
     ({"speeds": [np.inf]}, r"speed = inf m/s is not finite"),
     ({"speeds": "fast"}, r"speed = 'fast' must be numbers in m/s"),
     ({"smoothing": [-1.0]}, r"smoothing = -1.0 m must be >= 0"),
@@ -210,6 +211,77 @@ def test_failed_member_is_nan_flagged_and_warned(track):
         if key.startswith(("peak_", "steady_")):
             assert np.isfinite(v[0, 0]) and np.isnan(v[0, 1]), key
     assert not res.summary["contact_lost"][0, 1]
+
+
+def test_a_member_that_cannot_be_run_is_flagged_and_the_rest_is_exact(expo, track):
+    """Issue 11 item 9: a NaN or a negative stiffness (and a zero speed) in the grid flags
+    those members failed, unrun, named with value and unit; the others equal the sweep
+    without them (chunk_size 4: the four valid members fill the compiled chunk of ``expo``)."""
+    with pytest.warns(RuntimeWarning, match=r"8 of 12 runs not run.*K_g = nan N/m is not "
+                      r"finite.*K_g = -5000.0 N/m must be positive.*speed = 0.0 m/s must be"):
+        res = jt.sweep(track=track, speeds=[15.0, 0.0, 20.0], K_g=[200e3, np.nan, -5e3, 240e3],
+                       n_save=N_SAVE, chunk_size=4, progress=False)
+    assert res.info["invalid"] == 8 and res.info["n_chunks"] == expo.info["n_chunks"]
+    rows, cols = np.array([True, False, True]), np.array([True, False, False, True])
+    assert (res.failed == ~(rows[:, None] & cols)).all()
+    for key, v in expo.summary.items():
+        rtol = 1e-6 if key == "error_estimate_N" else 1e-12
+        np.testing.assert_allclose(res.summary[key][rows][:, cols], v, rtol=rtol, atol=0,
+                                   err_msg=key)
+        if key.startswith(("peak_", "steady_")):
+            assert np.isnan(res.summary[key][~rows]).all(), key
+            assert np.isnan(res.summary[key][:, ~cols]).all(), key
+
+
+@pytest.mark.slow  # three compilations of their own (m_e members, a capped reference)
+def test_stiff_and_crawling_members_are_flagged_not_a_crash(track):
+    """Issue 11 item 8: a stiff member (m_e = 1e-6 kg) and a crawling speed (0.001 m/s: a
+    60 000 s run) once ended the sweep with numpy's MemoryError or XLA's RESOURCE_EXHAUSTED;
+    now they fail on every integrator (the reference capped at 2000 steps here), are flagged
+    and named, and the good member equals its sweep alone."""
+    settings = jt.SolverSettings(max_steps=2000)
+    kw = dict(track=track, n_save=61, settings=settings, chunk_size=2, progress=False)
+    with pytest.warns(RuntimeWarning, match=r"3 of 4 runs failed.*speed=0.001 m/s, m_e=25 kg; "
+                      r"speed=0.001 m/s, m_e=1e-06 kg; speed=20 m/s, m_e=1e-06 kg"):
+        res = jt.sweep(speeds=[0.001, 20.0], m_e=[25.0, 1e-6], **kw)
+    assert res.failed.tolist() == [[True, True], [False, True]]
+    alone = jt.sweep(speeds=20.0, m_e=[25.0], **kw)
+    assert not alone.failed.any()
+    for key, v in alone.summary.items():
+        rtol = 1e-6 if key == "error_estimate_N" else 1e-12
+        np.testing.assert_allclose(res.summary[key][1, 0], v[0, 0], rtol=rtol, err_msg=key)
+
+
+def test_interrupt_returns_the_finished_chunks(expo, track, monkeypatch):
+    """Ctrl-C (issue 11 item 4) after the first chunk of the rung that accepts the members:
+    its 3 members are returned as computed (equal to the uninterrupted sweep), the 4th is
+    failed, and info says interrupted."""
+    per_level = expo.info["members_per_level"]
+    rung = per_level.index(4)  # every member of expo is accepted on this rung
+    stop_at = 2 * rung + 1  # chunk completions: 2 per earlier rung (4 members, chunks of 3)
+    real, seen = _sweep._progress, []
+
+    def interrupt(done, total, chunk, *a, **k):
+        real(done, total, chunk, *a, **k)
+        if chunk:
+            seen.append(chunk)
+            if len(seen) == stop_at:
+                raise KeyboardInterrupt
+
+    monkeypatch.setattr(_sweep, "_progress", interrupt)
+    with pytest.warns(RuntimeWarning, match="sweep interrupted: 3 of 4 runs finished"):
+        # chunk 3 with histories: the chunk shape that test_chunked_equals_unchunked compiles
+        res = jt.sweep(track=track, speeds=SPEEDS, K_g=K_G, n_save=N_SAVE, chunk_size=3,
+                       histories=True, progress=False)
+    assert res.info["interrupted"] and res.info["n_chunks"] == stop_at
+    assert res.failed.ravel().tolist() == [False, False, False, True]
+    done = ~res.failed
+    for key, v in expo.summary.items():
+        rtol = 1e-6 if key == "error_estimate_N" else 1e-12
+        np.testing.assert_allclose(res.summary[key][done], v[done], rtol=rtol, err_msg=key)
+    assert np.isnan(res.summary["peak_y_body_m"][1, 1])
+    assert np.isnan(res.histories["y_body_m"][1, 1]).all()
+    assert np.isfinite(res.histories["y_body_m"][done]).all()
 
 
 @pytest.mark.slow

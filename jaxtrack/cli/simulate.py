@@ -125,6 +125,11 @@ def run(args: argparse.Namespace) -> int:
                if args.vehicle else jt.VehicleParams.paper())
     track = (_args.load("--track", jt.Track.from_toml, args.track) if args.track
              else jt.Track.paper())
+    from jaxtrack.studies.simulate import save_count
+
+    save_count(float(track.length) / args.speed, args.dt_save,  # before any work, naming both
+               f"{float(track.length):g} m of track at --speed {args.speed:g} m/s",
+               option="--dt-save")
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
                                  rtol=args.rtol)
     controller = active.make_controller(args, vehicle, args.speed)

@@ -46,6 +46,20 @@ def parse_param(text: str) -> tuple[str, np.ndarray]:
     return name.strip(), parse_values(values, f"--param {name.strip()}=")
 
 
+def check_values(speeds: np.ndarray, grid: dict[str, np.ndarray]) -> None:
+    """Refuse, before any work, a value that :func:`jaxtrack.sweep` could not run (NaN, a
+    non-positive speed, mass or stiffness): the library would flag such members failed; on the
+    command line it is a typing error. The message names the option, the value and the unit."""
+    from jaxtrack.studies.grid import grid_axes, value_problems
+
+    axes, units = grid_axes(speeds, grid)
+    for name, msgs in value_problems(axes, units).items():
+        bad = next((m for m in msgs if m), None)
+        if bad is not None:
+            option = "--speeds" if name == "speed" else f"--param {name}"
+            raise ValueError(f"{option}: {bad}")
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``sweep`` on the CLI's sub-parsers."""
     p = subparsers.add_parser(
@@ -122,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--report {args.report}: only with --study paper")
     grid = dict(parse_param(t) for t in args.param)
     speeds = parse_values(args.speeds, "--speeds")
+    check_values(speeds, grid)
     vehicle, track = _inputs(args)
     opts = _options(args)
     with jt.OutputDir(args.out, option="--out", command="jaxtrack sweep") as out:

@@ -52,8 +52,8 @@ def why_not_a_field(name: str) -> str:
     return f"unknown field {name!r}; sweepable fields: {known}"
 
 
-def _axis_values(name: str, values: Any, unit: str, positive: bool, what: str) -> np.ndarray:
-    """Check one axis: a non-empty 1-D array of finite (positive) numbers."""
+def _axis_values(name: str, values: Any, unit: str) -> np.ndarray:
+    """One axis as a non-empty 1-D float array (its values are judged by :func:`value_problems`)."""
     try:
         arr = np.asarray(values, dtype=float)
     except (TypeError, ValueError):
@@ -65,34 +65,59 @@ def _axis_values(name: str, values: Any, unit: str, positive: bool, what: str) -
                          f"{arr.shape}")
     if arr.size == 0:
         raise ValueError(f"sweep: {name} is empty; give at least one value in {unit}")
-    bad = arr[~np.isfinite(arr)]
-    if bad.size:
-        raise ValueError(f"sweep: {name} = {bad[0]} {unit} is not finite")
-    if positive and np.any(arr <= 0):
-        raise ValueError(f"sweep: {name} = {arr[arr <= 0][0]} {unit} must be positive ({what})")
     return arr
 
 
-def grid_axes(speeds: Any, grid: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    """Validate the sweep axes; returns ``(axes, units)`` with ``speed`` first.
+def _limits(name: str) -> tuple[str, str]:
+    """(lower bound, what the value is) of an axis: ``"positive"``, ``">= 0"`` or ``""``."""
+    if name == "speed":
+        return "positive", "forward speed"
+    if name in FIELDS:
+        return ("positive" if FIELDS[name].positive else ""), FIELDS[name].description
+    return ">= 0", "smoothing window"
 
-    Raises ``ValueError`` naming the field, the value and the unit for an unknown or static
-    field, an empty, 2-D or non-finite array, or a non-positive physical value.
+
+def value_problems(axes: dict[str, np.ndarray], units: dict[str, str]) -> dict[str, list[str]]:
+    """Per axis, why each value cannot be run (``""`` where it can): not finite, or not
+    positive (speeds, masses, stiffnesses, lengths), or negative (the smoothing window).
+
+    :func:`jaxtrack.sweep` flags the members at such a value failed without running them (the
+    rest of the grid is computed as without them); the CLI refuses them before any work.
     """
-    axes = {"speed": _axis_values("speed", speeds, "m/s", True, "forward speed")}
+    out = {}
+    for name, arr in axes.items():
+        bound, what = _limits(name)
+        msgs = []
+        for x in arr:
+            if not np.isfinite(x):
+                msgs.append(f"{name} = {x} {units[name]} is not finite")
+            elif bound == "positive" and x <= 0:
+                msgs.append(f"{name} = {x} {units[name]} must be positive ({what})")
+            elif bound == ">= 0" and x < 0:
+                msgs.append(f"{name} = {x} {units[name]} must be >= 0 ({what})")
+            else:
+                msgs.append("")
+        out[name] = msgs
+    return out
+
+
+def grid_axes(speeds: Any, grid: dict[str, Any]) -> tuple[dict[str, np.ndarray], dict[str, str]]:
+    """The sweep axes as arrays, ``speed`` first; returns ``(axes, units)``.
+
+    Raises ``ValueError`` naming the field and the unit for an unknown or static field, or an
+    empty, 2-D or non-numeric array. Values that cannot be run (NaN, a negative stiffness) are
+    not refused here: see :func:`value_problems`.
+    """
+    axes = {"speed": _axis_values("speed", speeds, "m/s")}
     units = {"speed": "m/s"}
     for name, values in grid.items():
         if name in FIELDS:
-            meta = FIELDS[name]
-            axes[name] = _axis_values(name, values, meta.unit, meta.positive, meta.description)
-            units[name] = meta.unit
+            units[name] = FIELDS[name].unit
         elif name in TRACK_FIELDS:
-            arr = _axis_values(name, values, "m", False, "smoothing window")
-            if np.any(arr < 0):
-                raise ValueError(f"sweep: smoothing = {arr[arr < 0][0]} m must be >= 0")
-            axes[name], units[name] = arr, TRACK_FIELDS[name]
+            units[name] = TRACK_FIELDS[name]
         else:
             raise ValueError(f"sweep: {why_not_a_field(name)}")
+        axes[name] = _axis_values(name, values, units[name])
     return axes, units
 
 

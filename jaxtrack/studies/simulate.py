@@ -26,7 +26,7 @@ from jaxtrack.numerics.rollout import (
 )
 
 __all__ = ["SOLVERS", "SolverSettings", "SimulationError", "Trajectory", "simulate", "solve",
-           "jump_times"]
+           "jump_times", "save_count"]
 
 
 class SimulationError(RuntimeError):
@@ -101,6 +101,22 @@ def _check_speed(speed) -> float:
     return v
 
 
+def save_count(t1: float, dt_save: float, run: str = "", option: str | None = None) -> int:
+    """Samples of a ``t1`` s run saved at equal intervals no longer than ``dt_save`` [s], the
+    last at ``t1``: ``ceil(t1 / dt_save) + 1``.
+
+    Raises ``ValueError`` when that is fewer than 3 (a run saved only at its ends), naming
+    ``dt_save`` (or the command-line ``option``), its value and ``run`` (what sets ``t1``).
+    """
+    n = int(math.ceil(t1 / dt_save - 1e-9)) + 1
+    if n < 3:
+        name = f"{option} {dt_save!r} s:" if option else f"dt_save = {dt_save} s"
+        limit = option or "dt_save"
+        raise ValueError(f"{name} leaves fewer than 3 samples in the {t1:.6g} s run"
+                         f"{f' ({run})' if run else ''}: give {limit} <= {t1 / 2:.6g} s")
+    return n
+
+
 def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: float | None = None,
              dt_save: float = 0.01, settings: SolverSettings | None = None,
              y0=None) -> Trajectory:
@@ -134,12 +150,7 @@ def simulate(vehicle, track, speed, *, controller=None, s0: float = 0.0, t1: flo
                          f"s0 = {s0} m)")
     if not (dt_save > 0 and math.isfinite(dt_save)):
         raise ValueError(f"dt_save = {dt_save} s must be positive and finite")
-    # Saved at equal intervals no longer than dt_save, the last one at t1.
-    n_save = int(math.ceil(t1 / dt_save - 1e-9)) + 1
-    if n_save < 3:
-        raise ValueError(f"dt_save = {dt_save} s leaves fewer than 3 samples in the {t1:.6g} s "
-                         f"run (track {float(track.length)} m at {v} m/s): give dt_save <= "
-                         f"{t1 / 2:.6g} s")
+    n_save = save_count(t1, dt_save, f"track {float(track.length)} m at {v} m/s")
     model = Model(vehicle, track, jnp.asarray(v, float), jnp.asarray(s0, float), controller)
     if y0 is not None:
         y0 = jnp.asarray(y0, float)

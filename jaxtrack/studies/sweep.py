@@ -59,6 +59,7 @@ from jaxtrack.studies.grid import (
     quantities_at,
     reduce_samples,
     summary_names,
+    value_problems,
     with_values,
 )
 from jaxtrack.studies.simulate import main_curve_direction
@@ -295,8 +296,12 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     places only the shards of its own devices, and every process receives the whole result
     (write files from process 0). See docs/sweeps.md.
 
-    Invalid input (a non-finite or non-positive value, an unknown field) is refused before any
-    work with a ``ValueError`` naming the field, the value and the unit. Members whose run
+    Invalid input (an unknown field, an empty or 2-D axis) is refused before any work with a
+    ``ValueError`` naming the field and the unit. A member at a value that cannot be run (NaN,
+    or a non-positive speed, mass, stiffness or length: :func:`~jaxtrack.studies.grid.
+    value_problems`) is not run: it is failed, NaN, and named in a warning with the value, its
+    unit and why; the rest of the grid is computed exactly as without it (a grid with no member
+    left is a ``ValueError``). Members whose run
     fails (solver failure, non-finite state, at every rung of the accuracy ladder and with the
     adaptive reference) do not stop the sweep: they are NaN in ``summary``, True in ``failed``,
     and listed in a warning. Ctrl-C stops a sweep between chunks: the members finished so far
@@ -331,6 +336,12 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     ties = check_ties(ties or {}, axes)
     for target, source in ties.items():
         values[target] = values[source]
+    problems = value_problems(axes, units)
+    why = np.array(["; ".join(p for p in (problems[n][idx[i, j]] for j, n in enumerate(names))
+                              if p) for i in range(n_total)], dtype=object)
+    invalid = why != ""
+    if invalid.all():
+        raise ValueError(f"sweep: no member can be run: {why[0]}")
 
     # Groups: members that read the track at the same stations share one table.
     group_axes = [n for n in names if n in STATION_FIELDS
@@ -365,7 +376,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     levels.append((settings.reference().solver, 1))
     repl, batch = NamedSharding(mesh, P()), NamedSharding(mesh, P("batch"))
     dur = jnp.asarray(0.0 if duration is None else duration, float)
-    pending = np.ones(n_total, bool)
+    pending = ~invalid  # invalid members are not run: failed from the start
     level_skip = np.zeros(n_total, bool)  # failed on the ladder: only the reference is left
     est_prev = np.full(n_total, np.nan)  # error estimate at the previous rung
     compile_s, run_s, table_s, n_chunks, interrupted = 0.0, 0.0, 0.0, 0, False
@@ -452,8 +463,9 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         interrupted = True
         if progress:
             sys.stderr.write("\n")
-        warnings.warn(f"sweep interrupted: {int((~pending).sum())} of {n_total} runs finished "
-                      "are returned; the others are marked failed", RuntimeWarning, stacklevel=2)
+        n_done = int((~pending & ~invalid).sum())
+        warnings.warn(f"sweep interrupted: {n_done} of {n_total} runs finished are returned; "
+                      "the others are marked failed", RuntimeWarning, stacklevel=2)
 
     failed = ~ok
     rows[failed] = np.nan
@@ -467,7 +479,13 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     hist = None
     if histories:
         hist = {q: Q_all[:, :, j].reshape(shape + (n_save,)) for j, q in enumerate(QUANTITIES)}
-    bad = np.flatnonzero(failed & ~pending)
+    if invalid.any():
+        listed = "; ".join(why[i] for i in np.flatnonzero(invalid)[:10])
+        more = f" (and {int(invalid.sum()) - 10} more)" if invalid.sum() > 10 else ""
+        warnings.warn(f"sweep: {int(invalid.sum())} of {n_total} runs not run, at values that "
+                      f"cannot be run; their results are NaN, see .failed: {listed}{more}",
+                      RuntimeWarning, stacklevel=2)
+    bad = np.flatnonzero(failed & ~pending & ~invalid)
     if bad.size:
         listed = "; ".join(", ".join(f"{n}={values[n][i]:g} {units[n]}" for n in names)
                            for i in bad[:10])
@@ -484,6 +502,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
         "duration": "fixed" if duration is not None else "track length / speed",
         "s0_m": float(s0), "ties": ties, "compile_s": compile_s, "run_s": run_s, "table_s": table_s,
         "total_s": time.perf_counter() - t_start, "failed": int(failed.sum()),
+        "invalid": int(invalid.sum()),
         "interrupted": interrupted,
         "members_per_level": [int((level_out == i).sum()) for i in range(len(levels))],
     }
