@@ -192,6 +192,7 @@ def _fails(argv, capsys) -> str:
     (["--rtol", "nan"], ["--rtol", "(0, 1)"]),
     (["--rtol", "1e-6"], ["--rtol", "adaptive solvers"]),  # the default solver has no rtol
     (["--guide-force-tol", "-1"], ["--guide-force-tol", "N"]),
+    (["--max-steps", "0"], ["--max-steps 0", ">= 1"]),
     (["--dt-save", "-1"], ["--dt-save", " s"]),
 ])
 def test_simulate_options_fail_before_the_run(tmp_path, capsys, no_work, extra, words):
@@ -360,3 +361,14 @@ def test_interrupted_cli_sweep_writes_complete_files_and_exits_130(tmp_path, cap
     hist = jt.read_csv(d / "histories.csv")
     assert len(hist["t_s"]) == 4 * 241  # every row written
     assert json.loads((d / "axes.json").read_text())["info"]["interrupted"] is True
+
+
+def test_step_limit_failure_names_the_option_that_raises_it(tmp_path, capsys,
+                                                             short_track_file):
+    """Item 10: the max-steps message names a setting the command line can reach."""
+    d = tmp_path / "D"
+    err = _fails(["simulate", "--track", str(short_track_file), "--solver", "tsit5",
+                  "--max-steps", "50", "--dt-save", "0.07", "--no-plots", "--out", str(d)],
+                 capsys)
+    assert "maximum number of solver steps" in err and "--max-steps" in err, err
+    assert not d.exists()

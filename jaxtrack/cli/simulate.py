@@ -56,6 +56,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=None, metavar="X",
                    help="adaptive solvers only: relative tolerance (default: from "
                         "--guide-force-tol)")
+    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+                   help="step limit of the adaptive solvers, also of the adaptive reference "
+                        "that backs up the exponential integrator (default: 200000)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     from jaxtrack.cli import active  # --controller {none,lqr,paper} and its options
 
@@ -97,6 +100,8 @@ def check_arguments(args: argparse.Namespace) -> None:
     _args.positive("--speed", args.speed, "m/s")
     _args.positive("--dt-save", args.dt_save, "s")
     _args.positive("--guide-force-tol", args.guide_force_tol, "N")
+    if args.max_steps is not None:
+        _args.at_least("--max-steps", args.max_steps, 1, "the step limit")
     if args.rtol is not None:  # adaptive solvers only; default from --guide-force-tol
         _args.fraction("--rtol", args.rtol)
         if args.solver == "exponential":
@@ -130,8 +135,9 @@ def run(args: argparse.Namespace) -> int:
     save_count(float(track.length) / args.speed, args.dt_save,  # before any work, naming both
                f"{float(track.length):g} m of track at --speed {args.speed:g} m/s",
                option="--dt-save")
+    limit = {} if args.max_steps is None else {"max_steps": args.max_steps}
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
-                                 rtol=args.rtol)
+                                 rtol=args.rtol, **limit)
     controller = active.make_controller(args, vehicle, args.speed)
 
     with jt.OutputDir(args.out, option="--out", command="jaxtrack simulate") as out:

@@ -189,5 +189,6 @@ def _raise_on_failure(r, v, s0, how) -> None:
         what = result_message(r.result) if int(r.result) else "non-finite state"
         raise SimulationError(
             f"simulation failed {where}: {what} ({how['solver']}; tried before: {tried or 'none'})"
-            ". Raise SolverSettings.max_steps if the run is merely long; a state that grows "
+            ". Raise SolverSettings.max_steps (jaxtrack simulate --max-steps) if the run is "
+            "merely long; a state that grows "
             "without bound means an unstable or unphysical parameter set")
