@@ -219,6 +219,24 @@ def test_a_save_grid_of_one_sample_is_refused_before_the_run(tmp_path, capsys, n
     assert not out.exists()
 
 
+def test_a_save_grid_larger_than_memory_is_refused_before_the_run(tmp_path, capsys, no_work,
+                                                                   monkeypatch):
+    """Item 8 for simulate: --speed 0.001 m/s on the 240 m paper track is a 240 000 s run,
+    24 million samples at --dt-save 0.01 s (~49 GB): refused, naming both options, before the
+    rollout could exhaust the memory (16 GB free here, whatever the machine)."""
+    from jaxtrack.studies import simulate as _simulate
+
+    monkeypatch.setattr(_simulate, "available_bytes", lambda device=None: 16e9)
+    out = tmp_path / "o"
+    err = _fails(["simulate", "--no-plots", "--speed", "0.001", "--out", str(out)], capsys)
+    for w in ("--dt-save 0.01 s", "24000001 samples", "--speed 0.001 m/s", "49.2 GB",
+              "16 GB of free memory", "--dt-save >= 0.0615 s"):
+        assert w in err, (w, err)
+    assert not out.exists()
+    # the suggested spacing is accepted: 2*240000*2048/16e9 = 0.06144 s, rounded up
+    assert _simulate.save_count(240.0 / 0.001, 0.0615) * _simulate.SAMPLE_BYTES <= 8e9
+
+
 def test_sweep_values_that_cannot_run_are_refused_before_the_sweep(tmp_path, capsys, no_work):
     """Items 8-9 on the command line: a NaN or non-positive grid value is a typing error,
     refused naming the option, the value and the unit (the library flags such members)."""

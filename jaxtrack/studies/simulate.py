@@ -26,7 +26,7 @@ from jaxtrack.numerics.rollout import (
 )
 
 __all__ = ["SOLVERS", "SolverSettings", "SimulationError", "Trajectory", "simulate", "solve",
-           "jump_times", "save_count"]
+           "jump_times", "save_count", "available_bytes"]
 
 
 class SimulationError(RuntimeError):
@@ -101,19 +101,55 @@ def _check_speed(speed) -> float:
     return v
 
 
+#: Memory of one saved sample of a simulation [bytes], for the check before the run: the
+#: Trajectory's states and loads (576 B, measured), its CSV columns (44 x 8 B) and XLA's buffers
+#: of the saved states and loads while the rollout runs (about twice the first).
+SAMPLE_BYTES = 2048
+
+
+def available_bytes(device=None) -> float:
+    """Free memory of ``device`` [bytes] (default: the first JAX device): the accelerator's
+    ``memory_stats()``, else the host's MemAvailable, else 4 GB."""
+    device = jax.devices()[0] if device is None else device
+    try:
+        stats = device.memory_stats()
+        if stats and "bytes_limit" in stats:
+            return float(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
+    except Exception:  # CPU devices have no memory stats
+        pass
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return float(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 4e9
+
+
 def save_count(t1: float, dt_save: float, run: str = "", option: str | None = None) -> int:
     """Samples of a ``t1`` s run saved at equal intervals no longer than ``dt_save`` [s], the
     last at ``t1``: ``ceil(t1 / dt_save) + 1``.
 
-    Raises ``ValueError`` when that is fewer than 3 (a run saved only at its ends), naming
+    Raises ``ValueError`` when that is fewer than 3 (a run saved only at its ends) or when the
+    samples would need more than half the free memory (:data:`SAMPLE_BYTES` each), naming
     ``dt_save`` (or the command-line ``option``), its value and ``run`` (what sets ``t1``).
     """
     n = int(math.ceil(t1 / dt_save - 1e-9)) + 1
+    name = f"{option} {dt_save!r} s:" if option else f"dt_save = {dt_save} s"
+    limit = option or "dt_save"
+    where = f" ({run})" if run else ""
     if n < 3:
-        name = f"{option} {dt_save!r} s:" if option else f"dt_save = {dt_save} s"
-        limit = option or "dt_save"
-        raise ValueError(f"{name} leaves fewer than 3 samples in the {t1:.6g} s run"
-                         f"{f' ({run})' if run else ''}: give {limit} <= {t1 / 2:.6g} s")
+        raise ValueError(f"{name} leaves fewer than 3 samples in the {t1:.6g} s run{where}: "
+                         f"give {limit} <= {t1 / 2:.6g} s")
+    free = available_bytes()
+    if n * SAMPLE_BYTES > 0.5 * free:
+        low = 2 * t1 * SAMPLE_BYTES / free  # rounded up to 3 digits, so that it is enough
+        unit = 10.0 ** (math.floor(math.log10(low)) - 2)
+        raise ValueError(f"{name} gives {n} samples in the {t1:.6g} s run{where}: about "
+                         f"{n * SAMPLE_BYTES / 1e9:.3g} GB, more than half the "
+                         f"{free / 1e9:.3g} GB of free memory: give {limit} >= "
+                         f"{math.ceil(low / unit) * unit:.3g} s")
     return n
 
 

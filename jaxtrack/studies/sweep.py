@@ -62,7 +62,7 @@ from jaxtrack.studies.grid import (
     value_problems,
     with_values,
 )
-from jaxtrack.studies.simulate import main_curve_direction
+from jaxtrack.studies.simulate import available_bytes, main_curve_direction
 
 #: Trace counter of the compiled chunk functions (a test checks that new values do not re-trace).
 TRACES: dict[str, int] = {}
@@ -166,24 +166,6 @@ def _group_table(track, vehicle, s0, scale, n_int: int) -> exponential.Table:
 
 
 # -------------------------------------------------------------------------- planning
-
-def _available_bytes(device) -> float:
-    """Free memory of ``device`` (accelerator stats, else the host's MemAvailable)."""
-    try:
-        stats = device.memory_stats()
-        if stats and "bytes_limit" in stats:
-            return float(stats["bytes_limit"] - stats.get("bytes_in_use", 0))
-    except Exception:  # CPU devices have no memory stats
-        pass
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 4e9
-
 
 def bytes_per_member(n_steps: int, n_states: int, histories: bool) -> float:
     """Estimated peak memory of one member in a chunk [bytes] (for the chunk size).
@@ -359,7 +341,7 @@ def sweep(vehicle: VehicleParams | None = None, track: Track | None = None, *,
     groups = [np.flatnonzero(gkey == g) for g in np.unique(gkey)]
     steady_k = max(1, int(round(steady_fraction * n_save)))
     if chunk_size is None:
-        budget = 0.25 * _available_bytes(devices[0]) * n_dev
+        budget = 0.25 * available_bytes(devices[0]) * n_dev
         chunk_size = int(budget // bytes_per_member(4 * n_save, n_states, histories))
         cap = 256 * n_dev if devices[0].platform == "cpu" else 8192
         chunk_size = max(1, min(chunk_size, max(len(g) for g in groups), cap))
