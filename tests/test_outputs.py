@@ -336,7 +336,9 @@ def test_simulate_reruns_replace_the_set_and_failures_keep_it(tmp_path, capsys,
     assert summary["steady_design"] == {"segment": 2, "type": "arc", "length_m": 30.0,
                                         "radius_m": 720.0, "cant_m": 0.09,
                                         "direction": "left"}
-    assert "R = 720 m (designed arc, segment[2])" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "R = 720 m (designed arc, segment[2])" in printed
+    assert "saved every 0.0689655 s (--dt-save 0.07 s does not divide the run)" in printed
     before = {p: (d / p).read_bytes() for p in visible(d)}
     assert main([*base, "--controller", "lqr", "--q", "1,2,3"]) == 2
     assert {p: (d / p).read_bytes() for p in visible(d)} == before

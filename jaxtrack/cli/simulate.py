@@ -232,13 +232,16 @@ def format_table(summary: dict[str, Any]) -> str:
     w0, w1 = wall["first_run_s"], wall["cached_run_s"]
     th = q["cant_rad"]["steady"]
     radius = _radius_text(summary)
+    dt, asked = run_["dt_save_s"], run_["dt_save_requested_s"]
+    spacing = ("" if abs(dt - asked) <= 1e-9 * asked else
+               f"; saved every {dt:.6g} s (--dt-save {asked:g} s does not divide the run)")
     lines = [
         f"jaxtrack simulate: v = {run_['speed_m_s']:g} m/s, track {run_['track']['name']!r} "
         f"({summary['direction']} curve), solver {run_['solver']['integration']['solver']}, "
         f"guide-force tolerance {run_['solver']['guide_force_tol_N']:g} N",
         f"  duration {summary['duration_s']:.3f} s, {summary['num_steps']} solver steps, "
         f"wall time {w0:.2f} s (compile + run)"
-        + (f", {w1:.3f} s cached rerun" if w1 is not None else ""),
+        + (f", {w1:.3f} s cached rerun" if w1 is not None else "") + spacing,
         f"  steady window t = {summary['steady_window_s'][0]:.2f}..."
         f"{summary['steady_window_s'][1]:.2f} s: {radius}, cant {math.degrees(th):.3f} deg",
         "",
