@@ -57,6 +57,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=None, metavar="X",
                    help="adaptive solvers only: relative tolerance (default: from "
                         "--guide-force-tol)")
+    p.add_argument("--max-steps", type=int, default=None, metavar="N",
+                   help="step limit of the adaptive solvers, also of the adaptive reference "
+                        "that backs up the exponential integrator (default: 200000)")
     p.add_argument("--no-plots", action="store_true", help="do not write the PNG figures")
     from jaxtrack.cli import active  # --controller {none,lqr,paper} and its options
 
@@ -99,6 +102,8 @@ def check_arguments(args: argparse.Namespace) -> None:
     _args.positive("--speed", args.speed, "m/s")
     _args.positive("--dt-save", args.dt_save, "s")
     _args.positive("--guide-force-tol", args.guide_force_tol, "N")
+    if args.max_steps is not None:
+        _args.at_least("--max-steps", args.max_steps, 1, "the step limit")
     if args.rtol is not None:  # adaptive solvers only; default from --guide-force-tol
         _args.fraction("--rtol", args.rtol)
         if args.solver == "exponential":
@@ -127,8 +132,14 @@ def run(args: argparse.Namespace) -> int:
                if args.vehicle else jt.VehicleParams.paper())
     track = (_args.load("--track", jt.Track.from_toml, args.track) if args.track
              else jt.Track.paper())
+    from jaxtrack.studies.simulate import save_count
+
+    save_count(float(track.length) / args.speed, args.dt_save,  # before any work, naming both
+               f"{float(track.length):g} m of track at --speed {args.speed:g} m/s",
+               option="--dt-save")
+    limit = {} if args.max_steps is None else {"max_steps": args.max_steps}
     settings = jt.SolverSettings(solver=args.solver, guide_force_tol=args.guide_force_tol,
-                                 rtol=args.rtol)
+                                 rtol=args.rtol, **limit)
     if args.controller == "none" and args.gain is None:
         controller = None
     else:
@@ -235,13 +246,16 @@ def format_table(summary: dict[str, Any]) -> str:
     w0, w1 = wall["first_run_s"], wall["cached_run_s"]
     th = q["cant_rad"]["steady"]
     radius = _radius_text(summary)
+    dt, asked = run_["dt_save_s"], run_["dt_save_requested_s"]
+    spacing = ("" if abs(dt - asked) <= 1e-9 * asked else
+               f"; saved every {dt:.6g} s (--dt-save {asked:g} s does not divide the run)")
     lines = [
         f"jaxtrack simulate: v = {run_['speed_m_s']:g} m/s, track {run_['track']['name']!r} "
         f"({summary['direction']} curve), solver {run_['solver']['integration']['solver']}, "
         f"guide-force tolerance {run_['solver']['guide_force_tol_N']:g} N",
         f"  duration {summary['duration_s']:.3f} s, {summary['num_steps']} solver steps, "
         f"wall time {w0:.2f} s (compile + run)"
-        + (f", {w1:.3f} s cached rerun" if w1 is not None else ""),
+        + (f", {w1:.3f} s cached rerun" if w1 is not None else "") + spacing,
         f"  steady window t = {summary['steady_window_s'][0]:.2f}..."
         f"{summary['steady_window_s'][1]:.2f} s: {radius}, cant {math.degrees(th):.3f} deg",
         "",

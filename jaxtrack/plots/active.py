@@ -16,6 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from jaxtrack.io import save_figure
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 from jaxtrack.plots.context import (
     LABEL_PAD,
     caption,
@@ -25,7 +26,6 @@ from jaxtrack.plots.context import (
     titled,
     wrap,
 )
-from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 
 Columns = dict[str, np.ndarray]
 UNITS = CURVE_UNIT_NAMES

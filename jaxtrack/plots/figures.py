@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.transforms import blended_transform_factory
 
 from jaxtrack.io import save_figure
+from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 from jaxtrack.plots.context import (
     LABEL_PAD,
     caption,
@@ -30,7 +31,6 @@ from jaxtrack.plots.context import (
     titled,
     track_text,
 )
-from jaxtrack.model.dynamics import CURVE_UNIT_NAMES
 
 Columns = dict[str, np.ndarray]
 

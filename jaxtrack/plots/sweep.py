@@ -15,9 +15,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from jaxtrack.io import save_figure
-from jaxtrack.plots.context import wrap
 from jaxtrack.model.dynamics import CURVE_UNIT_NAMES, quasi_static_lateral_acceleration
 from jaxtrack.model.params import default
+from jaxtrack.plots.context import wrap
 
 UNITS = CURVE_UNIT_NAMES
 UNIT_LABELS = ("front inner", "front outer", "rear inner", "rear outer")

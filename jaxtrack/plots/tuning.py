@@ -73,7 +73,6 @@ def plot_tuned_vs_start(runs: Mapping[str, Columns], path: str | Path, *, title:
     panels = [p for p in panels if p[0] in first]
     fig = _figure(7.0, 1.9 * len(panels) + 0.8)
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    t = np.asarray(first["t_s"])
     spans = (sections(first, track) if track is not None or {"curvature_1_m", "s_m"} <= set(first)
              else [])
     styles = ({"color": "0.45", "ls": "--", "lw": 1.3}, {"color": "tab:blue", "lw": 1.6},
