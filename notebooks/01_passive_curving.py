@@ -223,14 +223,29 @@ ax.set_xlabel("speed v [m/s]")
 ax.set_ylabel("steady guide spring force on the arc [N]")
 ax.set_title("Steady guide forces vs speed (R = 720 m, 3 deg cant)")
 ax.grid(alpha=0.4)
-ax.legend(fontsize=8)
+fig.legend(fontsize=8, loc="outside right upper")  # off the data
 save(fig, "01_steady_forces_vs_speed.png")
 plt.show()
 
+
+def crossing(speeds, diff):
+    """Speed [m/s] where ``diff`` (inner minus outer force) changes sign, linearly interpolated."""
+    i = int(np.flatnonzero(np.diff(np.sign(diff)) != 0)[0])
+    return speeds[i] - diff[i] * (speeds[i + 1] - speeds[i]) / (diff[i + 1] - diff[i])
+
+
+sp = np.asarray(SCAN_SPEEDS)
+v_front = crossing(sp, rows[:, 0] - rows[:, 1])
+v_rear = crossing(sp, rows[:, 2] - rows[:, 3])
+print(f"inner = outer: front pair at {v_front:.2f} m/s, rear pair at {v_rear:.2f} m/s "
+      f"(balance speed {v0:.2f} m/s)")
+
 # %% [markdown]
-# Inner and outer cross at the balance speed; at every speed the front outer and rear inner
-# units carry the curving moment's extra load (the diagonal pattern), and each end's pair sums
-# to 6000 N.
+# Neither pair crosses at the balance speed itself: the net centripetal force vanishes there,
+# but the running tires' curving moment (front outer and rear inner up, the diagonal pattern)
+# adds to one end's inner-outer difference and takes from the other's, so the front pair
+# crosses below the balance speed and the rear pair above it (the printed crossing speeds).
+# Their mean is near the balance speed, and each end's pair sums to 6000 N.
 #
 # ## Contact margins of the guiding tires
 #
