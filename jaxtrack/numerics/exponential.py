@@ -170,14 +170,20 @@ def _partial_response(A, rungs, h, a, J, D):
     c = jnp.floor(units).astype(int)
     r = ((units - c) * unit)[:, None]
     z = r * J + 0.5 * r**2 * (J @ A.T + D)
-    u = r
-    for j in range(LADDER, 0, -1):
-        bit = ((c >> (LADDER - j)) & 1).astype(bool)[:, None]
-        dt = h / 2**j
-        E_j, P1, P2 = rungs[0][j - 1], rungs[1][j - 1], rungs[2][j - 1]
+
+    # The rungs from h/2^LADDER up (bit i of c says whether rung h/2^(LADDER-i) is taken), as
+    # one lax.scan rather than LADDER copies of the update in the program.
+    j = np.arange(LADDER, 0, -1)
+    bits = ((c[None, :] >> np.arange(LADDER)[:, None]) & 1).astype(bool)[..., None]
+    dts = h / 2.0**j
+
+    def rung(carry, xs):
+        z, u = carry
+        bit, dt, E_j, P1, P2 = xs
         z_new = z @ E_j.T + dt * (J + D * u) @ P1.T + dt**2 * D @ P2.T
-        z = jnp.where(bit, z_new, z)
-        u = jnp.where(bit, u + dt, u)
+        return (jnp.where(bit, z_new, z), jnp.where(bit, u + dt, u)), None
+
+    (z, _), _ = jax.lax.scan(rung, (z, r), (bits, dts, *(rungs[k][j - 1] for k in range(3))))
     return z
 
 
