@@ -29,6 +29,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 _DEGREE = 13
 _THETA = 0.5  # scaled norm bound; 0.5^14/14! = 7e-16
@@ -82,38 +83,35 @@ def phi_functions(X, k_max: int, max_squarings: int = 10, ladder: int = 0):
     s = jnp.clip(need, 0, max_squarings)
     ok = jnp.isfinite(norm) & (need <= max_squarings)
     Z = Xb * jnp.exp2(-s)[..., None, None]
-    # Powers Z^0..Z^D, then phi_k(Z) = sum_m Z^m / (m + k)!
-    powers = [jnp.broadcast_to(eye, Z.shape), Z]
-    for _ in range(_DEGREE - 1):
-        powers.append(powers[-1] @ Z)
-    phis = []
-    for k in range(k_max + 1):
-        phis.append(sum(p / math.factorial(m + k) for m, p in enumerate(powers)))
+    # The loops below are lax.scans and the sums contractions with constant coefficients, so
+    # the compiled program holds one matrix product per stage, not one per power or per k.
+    # Powers Z^0..Z^D, then phi_k(Z) = sum_m Z^m / (m + k)!: (k_max + 1, ..., n, n).
+    _, powers = jax.lax.scan(lambda P, _: (P @ Z, P), jnp.broadcast_to(eye, Z.shape), None,
+                             length=_DEGREE + 1)
+    taylor = np.array([[1.0 / math.factorial(m + k) for m in range(_DEGREE + 1)]
+                       for k in range(k_max + 1)])
+    phis = jnp.tensordot(taylor, powers, axes=1)
+    # Doubling: phi_k(2Z) = 2^-k [phi_0 phi_k + sum_{j=1}^k phi_j / (k - j)!].
+    tri = np.array([[1.0 / math.factorial(k - j) if 1 <= j <= k else 0.0
+                     for j in range(k_max + 1)] for k in range(k_max + 1)])
+    halves = (2.0 ** -np.arange(k_max + 1)).reshape((k_max + 1,) + (1,) * Z.ndim)
 
     def square(phis, i):
-        p0 = phis[0]
-        new = [p0 @ p0]
-        for k in range(1, k_max + 1):
-            acc = p0 @ phis[k]
-            for j in range(1, k + 1):
-                acc = acc + phis[j] / math.factorial(k - j)
-            new.append(acc / 2.0**k)
+        new = (phis[0] @ phis + jnp.tensordot(tri, phis, axes=1)) * halves
         keep = (i < s)[..., None, None]
-        out = [jnp.where(keep, a, b) for a, b in zip(new, phis, strict=True)]
-        return out, (phis if ladder else None)
+        return jnp.where(keep, new, phis), (phis if ladder else None)
 
     phis, before = jax.lax.scan(square, phis, jnp.arange(max_squarings))
     # undo the balancing: phi(X) = diag(d) phi(Xb) diag(1/d)
     scale = d[..., :, None] / d[..., None, :]
-    phis = [p * scale for p in phis]
+    phis = phis * scale
     if not ladder:
-        return phis, ok
-    # before[i] holds the phis after i squarings, i.e. at X / 2**(s - i): rung j is i = s - j.
+        return list(phis), ok
+    # before[i] holds the phis after i squarings, i.e. at X / 2**(s - i): rung j is i = s - j,
+    # (ladder, k_max + 1, ..., n, n) gathered at once.
     idx = jnp.clip(s.astype(int)[None] - jnp.arange(1, ladder + 1).reshape(
-        (ladder,) + (1,) * s.ndim), 0, max_squarings - 1)
-    rungs = []
-    for k in range(k_max + 1):
-        stack = jnp.moveaxis(before[k], 0, -3)  # (..., max_squarings, n, n)
-        sel = jnp.take_along_axis(stack, jnp.moveaxis(idx, 0, -1)[..., None, None], axis=-3)
-        rungs.append(jnp.moveaxis(sel, -3, 0) * scale)
-    return phis, rungs, ok & (need <= max_squarings)
+        (ladder,) + (1,) * s.ndim), 0, max_squarings - 1)  # (ladder, ...)
+    stack = jnp.moveaxis(before, 0, -3)  # (k_max + 1, ..., max_squarings, n, n)
+    sel = jnp.take_along_axis(stack, jnp.moveaxis(idx, 0, -1)[None, ..., None, None], axis=-3)
+    rungs = jnp.moveaxis(sel, -3, 1) * scale  # (k_max + 1, ladder, ..., n, n)
+    return list(phis), list(rungs), ok
