@@ -149,9 +149,15 @@ class StateSpace(eqx.Module):
 
 @eqx.filter_jit
 def _jacobians(vehicle, speed):
-    x0, u0, w0 = jnp.zeros(N_STATES), jnp.zeros(4), jnp.zeros(2)
-    f = lambda x, u, w: plant_derivative_at(x, u, w, vehicle, speed)
-    return tuple(jax.jacfwd(f, argnums=i)(x0, u0, w0) for i in range(3)), f(x0, u0, w0)
+    # One forward-mode pass through the vector field for all of x, u and w (one copy of the
+    # model in the compiled program, not four), its value as the auxiliary output.
+    def f(xuw):
+        out = plant_derivative_at(xuw[:N_STATES], xuw[N_STATES:N_STATES + 4],
+                                  xuw[N_STATES + 4:], vehicle, speed)
+        return out, out
+
+    J, f0 = jax.jacfwd(f, has_aux=True)(jnp.zeros(N_STATES + 6))
+    return (J[:, :N_STATES], J[:, N_STATES:N_STATES + 4], J[:, N_STATES + 4:]), f0
 
 
 def linearize(vehicle, speed) -> StateSpace:
