@@ -11,7 +11,8 @@ the track, 1201 samples at 10 ms, default SolverSettings, passive):
   the checks, the Trajectory); the fastest warm call is "the solve once compiled".
 * ``accepted_rollout``: the compiled rollout at the substeps the ladder accepted alone.
 * ``rollout_gradient``: ``jax.grad`` (reverse mode) of a smooth rollout objective (the mean
-  squared deviation of the four guide-spring forces from the preload) with respect to the gain and K_g of the LQR-controlled vehicle, at the accepted substeps:
+  squared deviation of the four guide-spring forces from the preload) with respect to the gain
+  and K_g of the LQR-controlled vehicle, at the accepted substeps:
   compile (``lower`` + ``compile``) and run time, and the forward (same function without
   ``grad``) for the ratio.
 
@@ -37,7 +38,6 @@ import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
-import numpy as np  # noqa: E402
 
 import jaxtrack as jt  # noqa: E402
 
