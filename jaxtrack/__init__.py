@@ -27,7 +27,8 @@ _API = {
     "jaxtrack.model": ("paper",),
     "jaxtrack.model.dynamics": (
         "BODY_STATE_NAMES", "N_STATES", "STATE_NAMES", "UNIT_NAMES", "Loads", "Model",
-        "TrackSample", "loads", "outputs", "quasi_static_lateral_acceleration", "track_sample", "vector_field"),
+        "TrackSample", "loads", "outputs", "quasi_static_lateral_acceleration", "track_sample",
+        "vector_field"),
     "jaxtrack.model.gain_io": (
         "gain_from_dict", "gain_to_dict", "gain_to_toml", "read_gain"),
     "jaxtrack.model.params": ("FIELDS", "VehicleParams", "assumptions"),

@@ -181,9 +181,12 @@ print(f"steady body yaw on the arc = {st['yaw_body_rad'] * 1e3:.4f} mrad, "
 # towards the centre. With 3 deg cant it vanishes at the **balance speed**
 # $v_0 = \sqrt{gR\tan\theta}$. Below $v_0$ gravity's in-plane component pulls the body inward
 # and the inner guide units carry more (the paper's statement); above it the outer units do.
-# At the paper's 20 m/s the vehicle is slightly *under*-canted, so in this model the **outer**
-# forces are larger (docs/model.md, section 10): the paper's "inner larger" at 20 m/s would need
-# $\tan\theta > v^2/(gR)$, i.e. $\theta$ > 3.24 deg.
+# At the paper's 20 m/s the vehicle is slightly *under*-canted, so in this model the net
+# centripetal force loads the **outer** units (docs/model.md, section 10); the running tires'
+# curving moment shifts load to the front outer and rear inner units on top of it, so at 20 m/s
+# the front outer force exceeds the front inner while the rear pair is still (barely) inner
+# larger: the scan below prints where each pair crosses. A net inward pull at 20 m/s, the
+# paper's "inner larger", would need $\tan\theta > v^2/(gR)$, i.e. $\theta$ > 3.24 deg.
 
 # %%
 g = float(vehicle.g)
@@ -245,7 +248,7 @@ print(f"inner = outer: front pair at {v_front:.2f} m/s, rear pair at {v_rear:.2f
 # but the running tires' curving moment (front outer and rear inner up, the diagonal pattern)
 # adds to one end's inner-outer difference and takes from the other's, so the front pair
 # crosses below the balance speed and the rear pair above it (the printed crossing speeds).
-# Their mean is near the balance speed, and each end's pair sums to 6000 N.
+# Each end's pair sums to 6000 N.
 #
 # ## Contact margins of the guiding tires
 #
@@ -301,7 +304,9 @@ assert abs(a_sim - a_exact) < 1e-4 * abs(a_exact) + 1e-7
 #   inner/outer and front/rear differences are a redistribution, set by two effects: the net
 #   centripetal force (sign flips at the balance speed, 19.24 m/s) and the running tires'
 #   curving moment $-4K_\alpha\kappa l_r^2$ (diagonal pattern: front outer and rear inner up).
-# * At the paper's 20 m/s and 3 deg the steady **outer** forces are the larger ones, which
-#   contradicts the paper's "inner larger" unless the cant angle exceeds 3.24 deg.
+# * At the paper's 20 m/s and 3 deg the steady front **outer** force is larger than the front
+#   inner (the rear pair is still slightly inner-larger: it crosses just above 20 m/s), which
+#   contradicts the paper's "inner larger" for the front units; a net inward pull at 20 m/s
+#   would need a cant angle above 3.24 deg.
 # * The guiding tires keep a large contact margin at 20 m/s (see the printed minimum).
 # * The simulated steady lateral acceleration matches $v^2/R\cos\theta - g\sin\theta$.
