@@ -1,8 +1,27 @@
+import atexit
+import os
+import shutil
+import tempfile
+
 import jax
 import pytest
 
 # float64 for every test, whatever the import order (jaxtrack also enables it on import).
 jax.config.update("jax_enable_x64", True)
+
+# XLA's compilation is most of the suite's time (a rollout: ~6 s tracing, ~25 s compiling, under
+# load), and many tests compile the same program under different jit keys: SolverSettings that
+# differ only in guide_force_tol (static, not read by the exponential rollout), the same run
+# from another wrapper or a subprocess. A persistent compilation cache, empty at the start of
+# each session (so a run measures a clean clone) and removed after it, compiles each program
+# once (measured under load: 32 s, then 4 s for the second and third tolerance). Subprocesses
+# inherit it through the environment; a JAX_COMPILATION_CACHE_DIR the user set is kept. One per
+# pytest process: JAX writes entries in place, so parallel workers must not share one.
+if "JAXTRACK_TEST_XLA_CACHE" in os.environ or not os.environ.get("JAX_COMPILATION_CACHE_DIR"):
+    _xla_cache = tempfile.mkdtemp(prefix="jaxtrack-test-xla-")
+    atexit.register(shutil.rmtree, _xla_cache, ignore_errors=True)
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["JAXTRACK_TEST_XLA_CACHE"] = _xla_cache
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 
 
 # The 60 m test track (10 m straight, 20 m cubic parabola, 30 m of R = 720 m with 90 mm cant)

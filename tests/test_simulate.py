@@ -14,7 +14,10 @@ VEH = jt.VehicleParams.paper()
 TRACK = jt.Track.paper()
 V = 20.0
 T1 = 8.0  # straight, the whole transition and 3.5 s of the arc
-N_SAVE = 161
+# Saved every 10 ms (simulate's default dt_save): the default exponential integrator meets
+# 0.01 N there at one step per sample, one compile; at 50 ms it climbed to 4 substeps, three
+# compiles (measured under load: 57 s against 201 s).
+N_SAVE = 801
 
 
 def run(settings):
