@@ -4,16 +4,28 @@ Accuracy is asked for in newtons (``guide_force_tol``) and checked against Dopri
 on the guide-spring forces, passive at 12 and 20 m/s and active (the paper's printed gain).
 """
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import jaxtrack as jt
 from jaxtrack.numerics.phi import phi_functions
+from jaxtrack.numerics.rollout import default_observe
 
 SHORT = jt.Track.from_segments([jt.Straight(10.0), jt.Transition(30.0),
                                 jt.Arc(20.0, 720.0, 0.09)], name="short")
 REF = jt.SolverSettings("dopri8", rtol=1e-12, atol=1e-14, max_steps=10**6)
+# Compilation dominates: every run here has the same n_save and a traced duration, so the
+# compiled rollouts are shared by the speeds and the tests (a Python float t1, or another
+# n_save, would compile each again). The same jit as rollout_to_tolerance's (equinox keys
+# its cache on the function), called the way it calls it:
+N_SAVE = 301
+run = eqx.filter_jit(jt.rollout)
+
+
+def _run(m, t1, settings, sub):
+    return run(m, t1, N_SAVE, settings, substeps=sub, observe=default_observe, y0=None)
 
 
 def _model(speed, controller=None):
@@ -31,9 +43,8 @@ def references():
     for speed, ctrl in ((20.0, None), (12.0, None), (20.0, "paper")):
         c = jt.paper_controller() if ctrl else None
         m = _model(speed, c)
-        t1 = float(SHORT.length) / speed
-        n_save = int(round(t1 / 0.01)) + 1
-        out[speed, ctrl] = (m, t1, n_save, _forces(jt.rollout(m, t1, n_save, REF)))
+        t1 = jnp.asarray(float(SHORT.length) / speed)  # the whole track: 3 s and 5 s
+        out[speed, ctrl] = (m, t1, N_SAVE, _forces(jt.rollout(m, t1, N_SAVE, REF)))
     return out
 
 
@@ -50,8 +61,9 @@ def test_achieved_error_within_the_requested_tolerance(references, case, tol):
 def test_error_falls_with_the_step_and_the_estimate_follows(references):
     m, t1, n_save, F_ref = references[20.0, None]
     errs, ests = [], []
+    assert n_save == N_SAVE
     for sub in (1, 4):
-        r = jt.rollout(m, t1, n_save, jt.SolverSettings(substeps=sub))
+        r = _run(m, t1, jt.SolverSettings(), sub)
         errs.append(np.max(np.abs(_forces(r) - F_ref)))
         ests.append(float(r.error_estimate))
     assert errs[1] < errs[0] / 2  # observed order above 0.5 between h and h/4
@@ -80,7 +92,7 @@ def test_phi_functions_against_the_block_exponential():
 def test_a_failed_run_is_flagged_not_passed_on():
     m = jt.Model(jt.VehicleParams.paper().replace(h_c=1e300), SHORT, jnp.asarray(20.0),
                  jnp.asarray(0.0), None)
-    r = jt.rollout(m, 3.0, 301, jt.SolverSettings(substeps=1))
+    r = _run(m, jnp.asarray(3.0), jt.SolverSettings(), 1)
     assert not bool(r.ok)
 
 
@@ -101,7 +113,7 @@ def test_nonlinear_runs_meet_the_tolerance(name):
     and still meets 0.01 N against Dopri8."""
     veh, ctrl = _nonlinear_cases()[name]
     m = jt.Model(veh, SHORT, jnp.asarray(20.0), jnp.asarray(0.0), ctrl)
-    t1, n_save = 3.0, 301
+    t1, n_save = jnp.asarray(3.0), N_SAVE
     ref = jt.rollout(m, t1, n_save, REF)
     L = ref.observed[0]
     if name == "stop contact":
