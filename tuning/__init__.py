@@ -1,7 +1,8 @@
 """Gradient-based tuning and identification built on jaxtrack's public API.
 
-* :mod:`tuning.objectives`: rollout costs (peaks with soft-max surrogates, RMS values, the LQR
-  cost), weighted sums, robust versions over a set of speeds, constraint penalties.
+* :mod:`tuning.metrics`: the metrics of one rollout (peaks with soft-max surrogates, RMS values,
+  the LQR cost); :mod:`tuning.objectives`: their weighted sums, robust versions over a set of
+  speeds, constraint penalties.
 * :mod:`tuning.fields`: which :class:`jaxtrack.VehicleParams` fields may be varied, chosen by
   name (the physical ones of :data:`jaxtrack.FIELDS`), and their bounded parametrisation.
 * :mod:`tuning.optimize`: the optax loop over the gain and any physical fields (:func:`tune`);
