@@ -107,7 +107,9 @@ def warn_contact_loss(func: str, vehicle, track, speeds, profile=None) -> float:
     s, k, th = profile or track_profile(track)
     v_loss = contact_loss_speed(vehicle, k, th)
     i = int(np.argmin(v_loss))
-    v_max = float(np.max(np.asarray(speeds, dtype=float)))
+    v = np.asarray(speeds, dtype=float)
+    v = v[np.isfinite(v)]  # a non-finite speed is refused (or flagged) by the caller's checks
+    v_max = float(np.max(v)) if v.size else 0.0
     if v_max > v_loss[i]:
         warnings.warn(
             f"{func}: speed {v_max:g} m/s is above {v_loss[i]:.2f} m/s, the quasi-static "
