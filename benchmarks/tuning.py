@@ -92,7 +92,9 @@ def bench_case(speeds, repeats: int, n_save: int) -> dict:
     vehicle = jt.VehicleParams.paper()
     K0 = np.asarray(jt.lqr_controller(vehicle, 20.0).K)
     problem, z = tu.make_problem(obj, vehicle, vary=("K", "K_g"), K0=K0)
-    dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=jnp.array([1.0, 0.0, 0.0]))
+    # the tangent: every gain entry and K_g (the fields' order of tuning.fields.tunable_fields)
+    phys = jnp.zeros_like(z["phys"]).at[tuning.fields.tunable_fields().index("K_g")].set(1.0)
+    dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=phys)
     value = lambda x: tu.objective_value(x, problem)
     fns = {"forward": (jax.jit(value), (z,)),
            "gradient": (jax.jit(lambda x: tu.value_and_grad(x, problem)), (z,)),
