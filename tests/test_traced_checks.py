@@ -31,6 +31,26 @@ def test_vehicle_checks_fire_under_jit(field, value, match):
         f(value).block_until_ready()
 
 
+@pytest.mark.parametrize("length, cant, transition", [
+    (-1.0, 0.09, 20.0),  # a negative segment length [m]
+    (10.0, 5.0, 20.0),  # |cant| above the cant base (1.72 m)
+    (10.0, 0.09, 700.0),  # a cubic parabola longer than 0.911850 R (656.5 m at R = 720 m)
+])
+def test_track_checks_fire_under_jit(length, cant, transition):
+    from jaxtrack.model.track import Arc, Straight, Transition
+
+    def curvature(L, c, T):
+        track = jt.Track.from_segments([Straight(L), Transition(T), Arc(30.0, 720.0, c)])
+        return track.curvature(jnp.asarray(L + T + 5.0))
+
+    f = jax.jit(curvature)
+    assert float(f(10.0, 0.09, 20.0)) == pytest.approx(1 / 720.0, rel=1e-9)  # valid: passes
+    with pytest.raises(HALT, match="Track: a traced segment value breaks its rule"):
+        f(length, cant, transition).block_until_ready()
+    with pytest.raises(ValueError):  # the same values, concrete: refused at construction
+        curvature(length, cant, transition)
+
+
 def test_controller_checks_fire_under_jit():
     f = jax.jit(lambda K, u: jt.Controller(K, u_max=u).checked().K)
     K = jt.paper_gain()

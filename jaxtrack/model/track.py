@@ -46,6 +46,35 @@ def check_value(field: str, value, unit: str, rule: str = "> 0") -> None:
         )
 
 
+def _traced_checks(segments, lengths, cant_base, smoothing, k0, k1, is_cp):
+    """The checks of :func:`check_value`, the arcs' cant and the cubic parabola's range for
+    values that are traced (under ``jax.jit``, ``vmap`` or ``grad``, where a ``ValueError``
+    cannot be raised): ``lengths`` comes back through :func:`equinox.error_if`, so a run that
+    uses the track halts with a message naming the rule when one of them is broken. Concrete
+    values were checked (and refused) already; with none traced, ``lengths`` is returned as is.
+    """
+    leaves = [lengths, cant_base, smoothing, k0, k1]
+    for seg in segments:
+        leaves += [getattr(seg, a) for a in ("length", "radius", "cant") if hasattr(seg, a)]
+    if all(_concrete(x) for x in leaves):
+        return lengths
+    ok = jnp.all(jnp.isfinite(lengths) & (lengths > 0))
+    ok &= jnp.isfinite(cant_base) & (jnp.asarray(cant_base) > 0)
+    ok &= jnp.isfinite(smoothing) & (jnp.asarray(smoothing) >= 0)
+    for seg in segments:
+        if isinstance(seg, Arc):
+            ok &= jnp.isfinite(seg.radius) & (jnp.asarray(seg.radius) > 0)
+            ok &= jnp.isfinite(seg.cant) & (jnp.abs(seg.cant) < cant_base)
+    R = 1.0 / jnp.maximum(jnp.abs(k1 - k0), 1e-300)
+    too_long = jnp.where(is_cp, lengths > CP_MAX_LENGTH_PER_RADIUS * R * (1.0 + 1e-12), False)
+    ok &= ~jnp.any(too_long)
+    return eqx.error_if(
+        lengths, ~ok,
+        "Track: a traced segment value breaks its rule (every length [m] > 0 and finite, "
+        "Arc.radius [m] > 0, |Arc.cant| [m] < cant_base, cant_base [m] > 0, smoothing [m] >= 0, "
+        f"a cubic parabola at most {CP_MAX_LENGTH_PER_RADIUS:.6f} R long)")
+
+
 class Straight(eqx.Module):
     """Straight segment: zero curvature and zero cant.
 
@@ -336,6 +365,7 @@ class Track(eqx.Module):
         is_cp = np.array([k == "cubic_parabola" for k in kinds])
         for i in np.flatnonzero(is_cp):  # its valid range (see Transition)
             _check_cubic_parabola(int(i), segments[i].length, k0[i], k1[i])
+        lengths = _traced_checks(segments, lengths, cant_base, smoothing, k0, k1, is_cp)
         return cls(
             s_start=jnp.concatenate([jnp.zeros(1, f), jnp.cumsum(lengths)[:-1]]),
             seg_length=lengths,
