@@ -22,12 +22,10 @@ Writes benchmarks/results/simulate.json (temporary file, then ``os.replace``).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import resource
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -56,18 +54,6 @@ def _timed(fn, repeats: int) -> tuple[float, list[float]]:
         jax.block_until_ready(fn())
         runs.append(time.perf_counter() - t0)
     return min(runs), runs
-
-
-def _write_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(json.dumps(data, indent=2) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def main(argv=None) -> int:
@@ -127,7 +113,8 @@ def main(argv=None) -> int:
                 machine=dict(platform=platform.platform(), cpu_count=os.cpu_count(),
                              load_average_before=load_before,
                              load_average_after=os.getloadavg()))
-    _write_atomic(args.out, dict(meta=meta, cases=out))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    jt.write_json(args.out, dict(meta=meta, cases=out))  # atomic: temp file, then rename
     s, a, g = out["simulate"], out["accepted_rollout"], out["rollout_gradient"]
     print(f"simulate (paper, {SPEED} m/s, {n_save} samples; min of {repeats}; load "
           f"{load_before} before, {meta['machine']['load_average_after']} after)")
