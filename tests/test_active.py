@@ -47,30 +47,68 @@ def test_printed_gain_reduces_body_motion_more(runs):
 
 
 def test_saturation_limits_the_force():
+    """The applied force is the command clipped at u_max, and the limit is reached. A saturated
+    run is outside the linear regime: held to the default 0.01 N it goes to the adaptive
+    reference (tests/test_rollout.py's saturation case checks that accuracy against Dopri8; the
+    slow test below this run). The clip holds on any grid, so a 400 N tolerance keeps the
+    exponential integrator's first rung (estimate 176 N) and the compiled program of the other
+    paper-controller runs here."""
     u_max = 150.0
-    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=jt.paper_controller(u_max=u_max))
+    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=jt.paper_controller(u_max=u_max),
+                       settings=jt.SolverSettings(guide_force_tol=400.0))
+    assert traj.integration["solver"] == "exponential"
     u = np.asarray(traj.loads.actuator_force)
     assert np.abs(u).max() <= u_max * (1 + 1e-12)
     assert np.isclose(np.abs(u).max(), u_max)  # the limit is reached (unclipped: ~1100 N)
 
 
-def test_lag_makes_the_force_a_continuous_state():
-    u_max, tau, dt = 400.0, 0.02, 0.002
-    ctrl = jt.paper_controller(u_max=u_max, tau=tau)
-    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=ctrl, dt_save=dt, t1=6.0)
+@pytest.mark.slow  # the adaptive reference the saturated run hands over to: its own compile
+def test_saturation_limits_the_force_at_the_default_tolerance():
+    u_max = 150.0
+    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=jt.paper_controller(u_max=u_max))
+    assert traj.integration["solver"] == "tsit5"
+    u = np.asarray(traj.loads.actuator_force)
+    assert np.abs(u).max() <= u_max * (1 + 1e-12)
+    assert np.isclose(np.abs(u).max(), u_max)
+
+
+def _check_lag(ctrl, traj, dt, u_max):
+    tau = ctrl.tau
     u = np.asarray(traj.loads.actuator_force)
     y = np.asarray(traj.y)
     assert y.shape[1] == 24
     np.testing.assert_array_equal(u, y[:, 20:24])  # the applied force is the lag state
     assert np.all(u[0] == 0)
-    assert np.abs(u).max() <= u_max * (1 + 1e-9)
-    # |du/dt| = |u_cmd - u| / tau <= 2 u_max / tau: no jumps between saved samples
-    rate = np.abs(np.diff(u, axis=0)).max() / dt
-    assert rate <= 2 * u_max / tau
-    # the lagged force follows the (saturated) command with the time constant tau
+    # |du/dt| = |u_cmd - u| / tau: no jumps between saved samples
     cmd = np.clip(-(np.asarray(ctrl.K) @ y[:, :4].T).T, -u_max, u_max)
+    rate = np.abs(np.diff(u, axis=0)).max() / dt
+    assert rate <= 1.05 * np.abs(cmd - u).max() / tau
+    # the lagged force follows the command with the time constant tau
     assert np.abs(u - cmd).max() > 1.0  # it does lag
-    assert np.abs(u[-1] - cmd[-1]).max() < 1e-2 * u_max  # and settles on the steady curve
+    assert np.abs(u[-1] - cmd[-1]).max() < 1e-2 * np.abs(cmd).max()  # and settles on the curve
+    return u
+
+
+def test_lag_makes_the_force_a_continuous_state():
+    """First-order actuator lag (tau = 20 ms) on the paper gain, unsaturated: the force is a
+    state of its own, continuous, lagging the command and settling on it. Linear, so the
+    exponential integrator takes it at its first rung (saturated with lag: the slow test
+    below)."""
+    dt = 0.002
+    ctrl = jt.paper_controller(tau=0.02)
+    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=ctrl, dt_save=dt, t1=6.0)
+    assert traj.integration["solver"] == "exponential"
+    _check_lag(ctrl, traj, dt, np.inf)
+
+
+@pytest.mark.slow  # saturated and lagged: handed to the adaptive reference, its own compile
+def test_lag_with_saturation_stays_within_the_limit():
+    u_max, tau, dt = 400.0, 0.02, 0.002
+    ctrl = jt.paper_controller(u_max=u_max, tau=tau)
+    traj = jt.simulate(VEH, jt.Track.paper(), V, controller=ctrl, dt_save=dt, t1=6.0)
+    u = _check_lag(ctrl, traj, dt, u_max)
+    assert np.abs(u).max() <= u_max * (1 + 1e-9)
+    assert np.abs(np.diff(u, axis=0)).max() / dt <= 2 * u_max / tau
 
 
 def test_side_by_side_columns(runs):

@@ -314,15 +314,16 @@ def test_mirror_symmetry_left_right():
 
 def test_contact_loss_is_reported():
     """A weak preload on a short curve entry: the inner guiding tires lift, and the summary
-    says so. The run is tests/test_rollout.py's contact-loss case (the same track, vehicle,
-    speed and 301 samples), so the compiled rollouts it needs (the substep ladder and the
-    adaptive reference it hands over to) are shared with it; on the paper track (F_p = 60 N)
-    the same check cost three compilations of its own (measured under load: 177 s)."""
+    says so (the contact is nonlinear: how accurately such a run is integrated is
+    tests/test_rollout.py's contact-loss case, against Dopri8). A 200 N force tolerance keeps
+    the exponential integrator's first rung (estimate 79 N) instead of handing the run to the
+    adaptive reference, which costs a compilation of its own; the lift is 0.9 mm either way.
+    The paper run keeping contact is test_cli's default-run check."""
     short = jt.Track.from_segments([jt.Straight(10.0), jt.Transition(30.0),
                                     jt.Arc(20.0, 720.0, 0.09)], name="short")
     weak = VEH.replace(F_p=300.0)
-    traj = jt.simulate(weak, short, V)  # a dynamic lift in the cant ramp (no quasi-static one)
-    assert len(traj.t) == 301
+    traj = jt.simulate(weak, short, V, settings=jt.SolverSettings(guide_force_tol=200.0))
+    assert len(traj.t) == 301 and traj.integration["solver"] == "exponential"
     s = traj.summary()
-    assert s["contact"]["contact_lost"] and s["contact"]["min_guide_tire_deflection_m"] < 0
-    assert not jt.simulate(VEH, jt.Track.paper(), V).summary()["contact"]["contact_lost"]
+    assert s["contact"]["contact_lost"] and s["contact"]["min_guide_tire_deflection_m"] < -5e-4
+    assert 0.3 < s["contact"]["first_loss_t_s"] < 1.0  # in the cant ramp (0.5 s to 2 s)

@@ -1,6 +1,6 @@
 """The one rollout: the exponential integrator against a tight adaptive reference.
 
-Accuracy is asked for in newtons (``guide_force_tol``) and checked against Dopri8 at rtol 1e-12
+Accuracy is asked for in newtons (``guide_force_tol``) and checked against Dopri8 at rtol 1e-10
 on the guide-spring forces, passive at 12 and 20 m/s and active (the paper's printed gain).
 """
 
@@ -15,7 +15,9 @@ from jaxtrack.numerics.rollout import default_observe
 
 SHORT = jt.Track.from_segments([jt.Straight(10.0), jt.Transition(30.0),
                                 jt.Arc(20.0, 720.0, 0.09)], name="short")
-REF = jt.SolverSettings("dopri8", rtol=1e-12, atol=1e-14, max_steps=10**6)
+# rtol 1e-10: its guide forces are within 7e-8 N of rtol 1e-12's on the 12 m/s passive run
+# (measured), five orders below the finest tolerance checked, at 2/3 of the steps
+REF = jt.SolverSettings("dopri8", rtol=1e-10, atol=1e-12, max_steps=10**6)
 # Compilation dominates: every run here has the same n_save and a traced duration, so the
 # compiled rollouts are shared by the speeds and the tests (a Python float t1, or another
 # n_save, would compile each again). The same jit as rollout_to_tolerance's (equinox keys
@@ -106,7 +108,11 @@ def _nonlinear_cases():
     }
 
 
-@pytest.mark.parametrize("name", list(_nonlinear_cases()))
+@pytest.mark.parametrize("name", [
+    # stop contact and saturation each compile an adaptive reference of their own (a Dopri8
+    # run that crawls along the stop, ~10 s): slow; contact loss shares the passive programs
+    pytest.param("stop contact", marks=pytest.mark.slow), "contact loss",
+    pytest.param("saturation", marks=pytest.mark.slow)])
 def test_nonlinear_runs_meet_the_tolerance(name):
     """Stop contact, contact loss and saturation: the remainder is no longer smooth and the
     exponential ladder converges at first order; the run is handed to the adaptive reference

@@ -145,7 +145,8 @@ class Objective(eqx.Module):
         max_abscissa: largest allowed closed-loop spectral abscissa [1/s].
         penalty_weight: ``rho``.
         speed_temperature: soft maximum over speeds, in normalised cost units.
-        aggregate: ``"mean"`` or ``"max"`` (static).
+        mean_aggregate: 1.0 to aggregate the speeds by their mean, 0.0 by their soft maximum
+            (an array leaf: switching it does not recompile; :attr:`aggregate` names it).
         n_save: saved samples per rollout (static).
         settings: :class:`jaxtrack.SolverSettings` (static).
         direction: +1.0 if the track's main curve turns left, -1.0 right (names the inner
@@ -166,7 +167,7 @@ class Objective(eqx.Module):
     penalty_weight: Any
     speed_temperature: Any
     direction: Any
-    aggregate: str = eqx.field(static=True, default="max")
+    mean_aggregate: Any
     n_save: int = eqx.field(static=True, default=201)
     settings: Any = eqx.field(static=True, default=TUNING_SETTINGS)
 
@@ -226,8 +227,13 @@ class Objective(eqx.Module):
         f = lambda x: jnp.asarray(x, dtype=float)
         return cls(track, f(v), f(w), f(s), f(np.zeros(len(METRICS))), f(T), f(Q_diag), f(R),
                    f(u_limit), f(guide_force_limit), f(max_abscissa), f(penalty_weight),
-                   f(speed_temperature), f(main_curve_direction(track)), aggregate,
-                   int(n_save), tuning_settings(settings, track, v, n_save))
+                   f(speed_temperature), f(main_curve_direction(track)),
+                   f(1.0 if aggregate == "mean" else 0.0), int(n_save), tuning_settings(settings, track, v, n_save))
+
+    @property
+    def aggregate(self) -> str:
+        """``"mean"`` or ``"max"``: how the speeds' costs are aggregated (read eagerly)."""
+        return "mean" if float(self.mean_aggregate) > 0.5 else "max"
 
     @property
     def terms(self) -> dict[str, float]:
@@ -333,11 +339,11 @@ def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None) -
 def aggregate_costs(objective: Objective, costs):
     """Aggregate per-speed costs: ``(value, d value / d cost_i)`` (mean or soft max)."""
     n = costs.shape[0]
-    if objective.aggregate == "mean":
-        return jnp.mean(costs), jnp.full(n, 1.0 / n)
     T = objective.speed_temperature
-    value = smooth_max(costs, T)
-    return value, jax.nn.softmax(costs / T)
+    # both, selected by the array leaf mean_aggregate: one compiled program for either choice
+    is_mean = objective.mean_aggregate > 0.5
+    value = jnp.where(is_mean, jnp.mean(costs), smooth_max(costs, T))
+    return value, jnp.where(is_mean, jnp.full(n, 1.0 / n), jax.nn.softmax(costs / T))
 
 
 @filter_jit

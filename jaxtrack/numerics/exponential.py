@@ -39,7 +39,7 @@ scheme and its lower-order neighbour (quadratic forcing, exponential Euler for `
 through the same exact linear propagator as a second state ``e``; its image in the four guide
 spring forces, maximised over the run, is ``error_estimate`` [N]. It over-estimates the error
 of the higher-order result that is returned (tests/test_rollout.py compares both with a
-Dopri8 rtol-1e-12 reference).
+Dopri8 rtol-1e-10 reference).
 """
 
 from __future__ import annotations
