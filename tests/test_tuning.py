@@ -98,10 +98,9 @@ def _shift(z, dz, s):
 
 # --- objectives -------------------------------------------------------------------------------
 
-@pytest.mark.slow  # two speeds of jaxtrack.simulate beside the batched rollout: 22 s
-def test_metrics_are_the_trajectory_columns_and_mirror_symmetric(lqr_gain):
+def test_metrics_are_the_trajectory_columns(lqr_gain):
     """The exact metrics equal what jaxtrack.simulate's columns give on the same time grid
-    (an independent code path), with the inner units named by the curve direction."""
+    (an independent code path: its own rollout call, its own columns and NumPy sums)."""
     obj = objective("guide_force_front_inner_peak=1", u_limit=5e3)
     (_, _, sc), _, _ = evaluate_z(obj, K0=lqr_gain)
     ctrl = jt.Controller(lqr_gain)
@@ -145,6 +144,14 @@ def test_metrics_are_the_trajectory_columns_and_mirror_symmetric(lqr_gain):
             j = ob.INDEX[name]
             T = float(obj.temperatures[j])
             assert m[name] <= float(sc.rollout.smooth[i, j]) <= m[name] + T * math.log(8 * N_SAVE)
+
+
+@pytest.mark.slow  # the mirrored track is a program of its own (its arc's direction is static)
+def test_metrics_are_mirror_symmetric(lqr_gain):
+    """On the mirror-image curve, with the mirrored gain, the metrics are the same, the inner
+    units now named on the right."""
+    obj = objective("guide_force_front_inner_peak=1", u_limit=5e3)
+    (_, _, sc), _, _ = evaluate_z(obj, K0=lqr_gain)
     # the mirror image: a right curve, with the inner units on the right (1 and 3)
     obj_r = eqx.tree_at(lambda o: (o.track, o.direction), obj,
                         (short_track("right"), jnp.asarray(-1.0)))

@@ -311,8 +311,12 @@ def rollout_to_tolerance(model: Model, t1, n_save: int, settings: SolverSettings
         rungs = ladder(settings)
         cross = cross and len(rungs) > 1  # substeps fixed by the user: the estimate decides
         previous = None
+        # The rung's program reads max_squarings alone (its substeps are passed): settings that
+        # differ in a tolerance or the ladder share one compiled program per rung.
+        rung_settings = SolverSettings(max_squarings=settings.max_squarings)
         for i, sub in enumerate(rungs):
-            r = _rollout_jit(model, t1, n_save, settings, substeps=sub, observe=observe, y0=y0)
+            r = _rollout_jit(model, t1, n_save, rung_settings, substeps=sub, observe=observe,
+                             y0=y0)
             est, ok = float(r.error_estimate), bool(r.ok)
             tried.append({"substeps": sub, "error_estimate_N": est, "ok": ok,
                           "nonlinear_steps": int(r.nonlinear_steps)})
