@@ -159,3 +159,7 @@ def test_no_recompile_for_new_parameter_values(monkeypatch):
     assert n >= 1
     jt.simulate(VEH.replace(K_g=300e3, m_b=7000.0), track, V, dt_save=0.0437)
     assert len(traces) == n  # same shapes, new values: the compiled run is reused
+    # another force tolerance or ladder top: the same rung, the same compiled run
+    run = jt.simulate(VEH, track, V, dt_save=0.0437,
+                      settings=jt.SolverSettings(guide_force_tol=0.5, max_substeps=4))
+    assert run.integration["substeps"] == 1 and len(traces) == n

@@ -294,8 +294,14 @@ def test_aggregation_weights_are_its_gradient():
         np.testing.assert_allclose(w, jax.grad(lambda c, o=obj: ob.aggregate_costs(o, c)[0])(costs),
                                    rtol=1e-12)
         assert float(jnp.sum(w)) == pytest.approx(1.0)
+        assert obj.aggregate == agg
         if agg == "max":
             assert 1.02 <= float(value) <= 1.02 + 0.01 * math.log(4)
+        else:
+            assert float(value) == pytest.approx(float(jnp.mean(costs)), rel=1e-15)
+    # the choice is an array leaf: both objectives are one pytree structure, one program
+    assert (jax.tree_util.tree_structure(objective("yaw_peak", aggregate="max"))
+            == jax.tree_util.tree_structure(objective("yaw_peak", aggregate="mean")))
     assert float(ob.smooth_max(jnp.array([0.0, 1.0]), 1e-3)) == pytest.approx(1.0, abs=1e-12)
 
 
