@@ -39,18 +39,25 @@ def _forces(r):
     return np.asarray(r.observed[0].spring_force)
 
 
+class _References(dict):
+    """(model, t1, n_save, reference guide forces) per (speed, controller), computed when a
+    test first asks (a case deselected with the slow tier costs nothing)."""
+
+    def __missing__(self, key):
+        speed, ctrl = key
+        m = _model(speed, jt.paper_controller() if ctrl else None)
+        t1 = jnp.asarray(float(SHORT.length) / speed)  # the whole track: 3 s and 5 s
+        self[key] = (m, t1, N_SAVE, _forces(jt.rollout(m, t1, N_SAVE, REF)))
+        return self[key]
+
+
 @pytest.fixture(scope="module")
 def references():
-    out = {}
-    for speed, ctrl in ((20.0, None), (12.0, None), (20.0, "paper")):
-        c = jt.paper_controller() if ctrl else None
-        m = _model(speed, c)
-        t1 = jnp.asarray(float(SHORT.length) / speed)  # the whole track: 3 s and 5 s
-        out[speed, ctrl] = (m, t1, N_SAVE, _forces(jt.rollout(m, t1, N_SAVE, REF)))
-    return out
+    return _References()
 
 
-@pytest.mark.parametrize("case", [(20.0, None), (12.0, None), (20.0, "paper")])
+@pytest.mark.parametrize("case", [
+    (20.0, None), pytest.param((12.0, None), marks=pytest.mark.slow), (20.0, "paper")])
 @pytest.mark.parametrize("tol", [1.0, 0.1, 0.01])
 def test_achieved_error_within_the_requested_tolerance(references, case, tol):
     m, t1, n_save, F_ref = references[case]
