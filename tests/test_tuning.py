@@ -3,9 +3,11 @@
 Compile time dominates on 2 cores, so the tests share compiled functions: every default test
 that tunes or evaluates a design uses the same objective shape (the short track below, two
 speeds, 101 saved points, ``TUNING_SETTINGS``), whose weights, limits, speeds and track lengths
-are array leaves; the gradient checks use a second configuration, once with the default
-exponential integrator and once with an adaptive solver at a tight tolerance. Long runs (five
-speeds, the 80 m track, many steps) are ``slow``.
+are array leaves, and so is the choice of the mean or the soft maximum over speeds. The
+gradient checks' objective (its own weights, scales, speeds, track lengths and the mean) thus
+shares the compiled value_and_grad with the default exponential integrator; their adaptive
+variant (Tsit5 at a tight tolerance) compiles its own and is ``slow``. Long runs (five speeds,
+the 80 m track, many steps) are ``slow``.
 """
 
 import contextlib
