@@ -250,16 +250,24 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     t_b = jax.lax.stop_gradient((table.breaks - m.s0) / m.speed)  # (B,)
     t_k = (jnp.arange(n_int + 3) - 1.0) * h
     t_read = t_k - LEFT / m.speed  # where the samples were read
-    # Sums over the breaks already passed, as step functions of the grid index: scatter each
-    # break's term at its first index and accumulate (O(steps + breaks), not steps x breaks).
-    def passed(first, vals, length):
-        z = jnp.zeros((length + 1,) + vals.shape[1:], dtype)
-        return jnp.cumsum(z.at[jnp.clip(first, 0, length)].add(vals), axis=0)[:length]
+    # Sums over the breaks already passed, as step functions of the grid index k: the breaks
+    # sorted by their first index, their running sums (over the B breaks), and at each k the
+    # sum up to the last break with first <= k (a binary search). A running sum over the grid
+    # instead (scatter, then cumsum along the N steps) cost 0.6 ms per member at N = 256 on the
+    # CPU, where XLA's cumulative sum is a reduce-window over the whole axis.
+    def passed(first, vals, length):  # vals: (B, n) terms, stacked: one search for them all
+        first = jnp.clip(first, 0, length)
+        order = jnp.argsort(first, stable=True)
+        stacked = jnp.concatenate([v[order] for v in vals], axis=1)
+        sums = jnp.concatenate([jnp.zeros((1, stacked.shape[1]), dtype),
+                                jnp.cumsum(stacked, axis=0)])
+        out = sums[jnp.searchsorted(first[order], jnp.arange(length), side="right")]
+        return jnp.split(out, len(vals), axis=1)
 
     k_after = jnp.searchsorted(t_read, t_b, side="right")  # first sample read after t_b
     n_k = t_k.shape[0]
-    Gc = (G - passed(k_after, J, n_k) - t_k[:, None] * passed(k_after, D, n_k)
-          + passed(k_after, D * t_b[:, None], n_k))
+    pJ, pD, pDt = passed(k_after, (J, D, D * t_b[:, None]), n_k)
+    Gc = G - pJ - t_k[:, None] * pD + pDt
 
     # Stencil products: F_n = sum_j W_j g_c(t_{n-1+j}), n = 0 .. N - 1 (one batched product).
     F = sum(Gc[j:j + n_int] @ W[j].T for j in range(4))
@@ -273,8 +281,8 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     first_full = jnp.where(on_grid, n_b, n_b + 1)
     alpha = J @ M1.T + D @ M2.T * h  # (B, n): h phi1 J + h^2 phi2 D
     beta = D @ M1.T  # h phi1 D, times (t_n - t_b)
-    F = (F + passed(first_full, alpha, n_int) + t_n[:, None] * passed(first_full, beta, n_int)
-         - passed(first_full, beta * t_b[:, None], n_int))
+    pa, pb, pbt = passed(first_full, (alpha, beta, beta * t_b[:, None]), n_int)
+    F = F + pa + t_n[:, None] * pb - pbt
     a_b = jnp.clip((n_b + 1 - q) * h, 0.0, h)
     partial = ~on_grid & (n_b >= 0) & (n_b < n_int)
     n_b = jnp.clip(n_b, 0, n_int - 1)
