@@ -96,18 +96,23 @@ class Table(NamedTuple):
 
 def tabulate(sample_fn, grid_s, break_s) -> Table:
     """Tabulate ``sample_fn(s) -> TrackSample`` at the grid stations and around the breaks."""
-    # One vmapped evaluation (one copy of the track in the compiled program): the grid, then
-    # the left and the right samples of every break, with their station derivatives.
-    n_g, n_b = grid_s.shape[0], break_s.shape[0]
-    s_all = jnp.concatenate([grid_s - LEFT, break_s - LEFT, break_s + LEFT])
-    val, der = jax.vmap(lambda s: jax.jvp(sample_fn, (s,), (jnp.ones_like(s),)))(s_all)
+    # The grid's samples are values only; the station derivative is needed on both sides of the
+    # breaks alone (a jvp over the whole grid cost three times the values: 138 against 46 ms
+    # for the paper run's 1340 samples of 17 stations each, measured).
+    n_b = break_s.shape[0]
+    grid = jax.vmap(sample_fn)(grid_s - LEFT)._replace(s=grid_s)
+    s_b = jnp.concatenate([break_s - LEFT, break_s + LEFT])
+    if n_b == 0:  # no breaks: empty leaves of the samples' shapes
+        one = jax.vmap(sample_fn)(grid_s[:1])
+        val = der = jax.tree.map(lambda q: q[:0], one)
+    else:
+        val, der = jax.vmap(lambda s: jax.jvp(sample_fn, (s,), (jnp.ones_like(s),)))(s_b)
 
     def part(tree, a, b):
         return jax.tree.map(lambda q: q[a:b], tree)
 
-    grid = part(val, 0, n_g)._replace(s=grid_s)
-    return Table(grid, break_s, part(val, n_g, n_g + n_b), part(val, n_g + n_b, None),
-                 part(der, n_g, n_g + n_b), part(der, n_g + n_b, None))
+    return Table(grid, break_s, part(val, 0, n_b), part(val, n_b, None),
+                 part(der, 0, n_b), part(der, n_b, None))
 
 
 class Result(NamedTuple):
