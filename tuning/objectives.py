@@ -228,7 +228,8 @@ class Objective(eqx.Module):
         return cls(track, f(v), f(w), f(s), f(np.zeros(len(METRICS))), f(T), f(Q_diag), f(R),
                    f(u_limit), f(guide_force_limit), f(max_abscissa), f(penalty_weight),
                    f(speed_temperature), f(main_curve_direction(track)),
-                   f(1.0 if aggregate == "mean" else 0.0), int(n_save), tuning_settings(settings, track, v, n_save))
+                   f(1.0 if aggregate == "mean" else 0.0), int(n_save),
+                   tuning_settings(settings, track, v, n_save))
 
     @property
     def aggregate(self) -> str:

@@ -102,9 +102,8 @@ def tabulate(sample_fn, grid_s, break_s) -> Table:
     n_b = break_s.shape[0]
     grid = jax.vmap(sample_fn)(grid_s - LEFT)._replace(s=grid_s)
     s_b = jnp.concatenate([break_s - LEFT, break_s + LEFT])
-    if n_b == 0:  # no breaks: empty leaves of the samples' shapes
-        one = jax.vmap(sample_fn)(grid_s[:1])
-        val = der = jax.tree.map(lambda q: q[:0], one)
+    if n_b == 0:  # no breaks: empty leaves of the samples' shapes (no further evaluation)
+        val = der = jax.tree.map(lambda q: q[:0], grid)
     else:
         val, der = jax.vmap(lambda s: jax.jvp(sample_fn, (s,), (jnp.ones_like(s),)))(s_b)
 
