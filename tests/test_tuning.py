@@ -87,7 +87,7 @@ def evaluate_z(obj, z_K=None, K0=None, vehicle=VEH, vary=("K", "K_g")):
 @eqx.filter_jit
 def _primal_scores(z, problem):
     """Per-speed SpeedCost of value_and_grad's members, without the gradient."""
-    return jax.vmap(lambda v: tu._member(z, v, problem)[1])(problem.objective.speeds)
+    return jax.vmap(lambda v: tu._member(z, v, None, problem)[1])(problem.objective.speeds)
 
 
 def _rms(x, dt, t1):
@@ -442,6 +442,69 @@ def test_gradient_wrt_a_named_field_is_a_central_difference(grad_problem):
     fd = (J(25.0 + h) - J(25.0 - h)) / (2 * h)
     assert abs(dJ_dme) > 1e-6
     assert fd == pytest.approx(dJ_dme, rel=1e-5)
+
+
+def test_the_track_table_depends_on_the_reading_fields_only():
+    """The tuning gradient takes the rollouts' track tables from outside the differentiated
+    function unless a varied field moves where the model reads the track: the table of a
+    vehicle differing in every other tunable field is the same, bit for bit; one with another
+    arm position (l_x) or guiding-tire offset (l_g) is not."""
+    from jaxtrack.numerics.rollout import READING_FIELDS
+
+    assert set(READING_FIELDS) <= set(tuning.tunable_fields())
+    obj = objective("guide_force_front_inner_peak=1")
+    table = eqx.filter_jit(lambda veh: ob.speed_table(obj, veh, jnp.asarray(16.0)))
+    base = table(VEH)
+    others = {n: 1.2 * float(getattr(VEH, n)) for n in tuning.tunable_fields()
+              if n not in READING_FIELDS}
+    same = table(VEH.replace(**others))
+    for a, b in zip(jax.tree.leaves(base), jax.tree.leaves(same), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    for n in READING_FIELDS:
+        moved = table(VEH.replace(**{n: 1.2 * float(getattr(VEH, n))}))
+        assert not all(np.array_equal(a, b) for a, b in zip(
+            jax.tree.leaves(base), jax.tree.leaves(moved), strict=True)), n
+    fm = lambda vary: tuning.fields.FieldMap.create(VEH, vary)
+    assert not fm(("K_g", "C_g", "m_e")).moves_readings
+    assert fm(("K_g", "l_x")).moves_readings and fm(("l_g",)).moves_readings
+
+
+@pytest.mark.slow  # a reading field varied: a value_and_grad program of its own (table inside)
+def test_gradient_wrt_a_reading_field_and_the_table_outside_the_gradient(grad_problem):
+    """With l_g varied the table is made inside the differentiated function and the breaks
+    the tires' stations cross move with l_g: the gradient (through the breaks' times) is a
+    central difference of the objective (before the break times were differentiable it was
+    3.6e-4 off, measured). With K_g varied, the gradient with the table made outside equals
+    the one with the table inside (the same static flag forced on)."""
+    import dataclasses
+
+    problem0, z0 = grad_problem
+    if problem0.objective.settings.adaptive:
+        # diffrax steps onto the breaks at stop-gradient times: its l_g derivative misses the
+        # breaks' motion (measured 1.7e-5 relative at this tolerance); the reference is for
+        # values, the exponential integrator (the default) for gradients
+        pytest.skip("the break-placement derivative is the exponential integrator's")
+    problem, z = tu.make_problem(problem0.objective, VEH, vary=("K", "l_g"),
+                                 K0=problem0.param.K_start)
+    assert problem.param.fields.moves_readings
+    _, grad, sc = tu.value_and_grad(z, problem)
+    assert bool(np.all(sc.rollout.ok))
+    i = tuning.tunable_fields().index("l_g")
+    lo, hi = jt.FIELDS["l_g"].bounds
+    s = (float(VEH.l_g) - lo) / (hi - lo)
+    dJ = float(grad["phys"][i]) / ((hi - lo) * s * (1 - s))  # [1/m]
+    h = 1e-4  # m
+    J = lambda x: float(tu.value_and_grad(
+        dict(z, phys=problem.param.fields.encode(values_of(VEH.replace(l_g=x)))), problem)[0])
+    fd = (J(float(VEH.l_g) + h) - J(float(VEH.l_g) - h)) / (2 * h)
+    assert abs(dJ) > 1e-6
+    assert fd == pytest.approx(dJ, rel=1e-7)
+    inside = eqx.tree_at(lambda p: p.param.fields, problem0, dataclasses.replace(
+        problem0.param.fields, moves_readings=True))
+    g_out = tu.value_and_grad(z0, problem0)[1]
+    g_in = tu.value_and_grad(z0, inside)[1]
+    for a, b in zip(jax.tree.leaves(g_out), jax.tree.leaves(g_in), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12, atol=1e-300)
 
 
 def test_a_field_tuned_by_name_lowers_the_objective_inside_its_bounds():

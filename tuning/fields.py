@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxtrack as jt
+from jaxtrack.numerics.rollout import READING_FIELDS
 
 TRANSFORMS = ("sigmoid", "log")
 
@@ -77,6 +78,10 @@ class FieldMap(eqx.Module):
         base: the base vehicle's values.
         mask: 1.0 where the field is varied.
         transform: ``"sigmoid"`` or ``"log"`` (static).
+        moves_readings: whether a varied field moves the stations at which the model reads
+            the track (``jaxtrack.model.dynamics.READING_FIELDS``; static). When not, the
+            track table of a rollout is the same for every ``z`` and is made outside the
+            differentiated function (tuning.optimize.value_and_grad).
     """
 
     lower: Any
@@ -84,6 +89,7 @@ class FieldMap(eqx.Module):
     base: Any
     mask: Any
     transform: str = eqx.field(static=True, default="sigmoid")
+    moves_readings: bool = eqx.field(static=True, default=True)
 
     @classmethod
     def create(cls, vehicle, vary, *, bounds: dict | None = None,
@@ -114,7 +120,8 @@ class FieldMap(eqx.Module):
                                  f"({lo}, {hi}) {unit}")
         f = lambda x: jnp.asarray(x, dtype=float)
         return cls(f([b[n][0] for n in names]), f([b[n][1] for n in names]), f(base),
-                   f([1.0 if n in vary else 0.0 for n in names]), transform)
+                   f([1.0 if n in vary else 0.0 for n in names]), transform,
+                   any(n in vary for n in READING_FIELDS))
 
     def values(self, z):
         """The values [each field's unit] of every tunable field at ``z``."""

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxtrack as jt
+from jaxtrack.numerics.rollout import table_for
 
 #: The metrics of one rollout, with their SI unit in the name. "front inner" / "rear inner"
 #: are the units on the inside of the track's main curve (units 0 / 2 of a left curve, 1 / 3
@@ -141,7 +142,8 @@ class Rollout(NamedTuple):
 
 
 def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
-                    temperatures, Q_diag, R, direction: int = 1, adjoint=None) -> Rollout:
+                    temperatures, Q_diag, R, direction: int = 1, adjoint=None,
+                    table=None) -> Rollout:
     """Run one rollout from rest over the whole track at ``speed`` and compute its metrics.
 
     Pure and jit/vmap/grad friendly. ``controller`` is a :class:`jaxtrack.Controller` (use a
@@ -152,12 +154,14 @@ def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
     ``settings``: :class:`jaxtrack.SolverSettings`; ``adjoint`` (``"recursive"``,
     ``"forward"``, ``"direct"``) overrides its ``adjoint`` (adaptive solvers only; ``"forward"``
     for ``jax.jvp``); the exponential integrator differentiates in both modes as it is.
+    ``table``: the track tabulated for this rollout (:func:`rollout_table`), made once outside
+    a differentiated function; default: tabulated here.
     """
     t1 = track.length / speed
     model = jt.Model(vehicle, track, speed, jnp.zeros(()), controller)
     if adjoint is not None and adjoint != settings.adjoint:
         settings = dataclasses.replace(settings, adjoint=adjoint)
-    r = jt.rollout(model, t1, n_save, settings)
+    r = jt.rollout(model, t1, n_save, settings, table=table)
     ok = r.ok
     # a failed rollout may leave inf/NaN: never let them through
     ys, (loads, a_y) = jax.tree.map(lambda x: jnp.where(ok, x, 0.0), (r.ys, r.observed))
@@ -205,6 +209,20 @@ def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
     return Rollout(stack(exact), stack(smooth), ok, r.num_steps, r.error_estimate)
 
 
+def rollout_table(vehicle, track, speed, *, n_save: int, settings):
+    """The track tabulated on the grid of :func:`rollout_metrics`'s rollout of ``vehicle`` over
+    ``track`` at ``speed`` (``None`` for adaptive settings, which read the track as they go).
+
+    It depends on the vehicle's ``READING_FIELDS`` only (``jaxtrack.model.dynamics``), so a
+    tuning or fit that does not vary them makes it once, outside the gradient: the gradient's
+    program then neither traces nor compiles the track's derivatives.
+    """
+    if settings.adaptive:
+        return None
+    model = jt.Model(vehicle, track, speed, jnp.zeros(()), None)
+    return table_for(model, track.length / speed, n_save, settings.substeps or 1)
+
+
 def closed_loop_abscissa(vehicle, controller, speed):
     """Spectral abscissa [1/s] of the linearised closed loop at ``speed``.
 
@@ -232,4 +250,5 @@ def closed_loop_matrix(vehicle, controller, speed):
 
 __all__ = ["METRICS", "INDEX", "PEAKS", "FORCE_PEAKS", "metric_name", "parse_weights",
            "smooth_max", "smooth_abs_max", "main_curve_direction", "Rollout", "rollout_metrics",
+           "rollout_table",
            "closed_loop_abscissa", "closed_loop_matrix"]

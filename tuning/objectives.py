@@ -63,6 +63,7 @@ from .metrics import (  # noqa: F401  (re-exported: the metrics are part of this
     metric_name,
     parse_weights,
     rollout_metrics,
+    rollout_table,
     smooth_abs_max,
     smooth_max,
 )
@@ -285,11 +286,18 @@ def _nominal_temperatures() -> np.ndarray:
     return np.array([nominal.get(m, 1.0) for m in METRICS])
 
 
-def _rollout(objective: Objective, vehicle, controller, speed, adjoint=None) -> Rollout:
+def _rollout(objective: Objective, vehicle, controller, speed, adjoint=None,
+             table=None) -> Rollout:
     o = objective
     return rollout_metrics(vehicle, controller, o.track, speed, n_save=o.n_save,
                            settings=o.settings, temperatures=o.temperatures, Q_diag=o.Q_diag,
-                           R=o.R, direction=o.direction, adjoint=adjoint)
+                           R=o.R, direction=o.direction, adjoint=adjoint, table=table)
+
+
+def speed_table(objective: Objective, vehicle, speed):
+    """The track table of the rollout at ``speed`` (:func:`~tuning.metrics.rollout_table`)."""
+    return rollout_table(vehicle, objective.track, speed, n_save=objective.n_save,
+                         settings=objective.settings)
 
 
 class SpeedCost(NamedTuple):
@@ -314,15 +322,19 @@ class SpeedCost(NamedTuple):
     rollout: Rollout
 
 
-def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None) -> SpeedCost:
+def speed_cost(objective: Objective, vehicle, controller, speed, adjoint=None,
+               table=None) -> SpeedCost:
     """The cost of ``(vehicle, controller)`` at one speed (differentiate this, vmap over speed).
+
+    ``table``: the rollout's track table (:func:`speed_table`) when made outside, e.g. outside
+    the gradient when the varied fields do not move where the model reads the track.
 
     Failed rollouts (``rollout.ok`` false) cost :data:`FAIL_COST`; the cost is then a
     constant, but a gradient taken through the failed solve may still be non-finite and must
     be discarded by the caller (see :func:`tuning.optimize.value_and_grad`).
     """
     o = objective
-    r = _rollout(o, vehicle, controller, speed, adjoint)
+    r = _rollout(o, vehicle, controller, speed, adjoint, table)
     norm = o.weights / o.scales
     mc, mce = jnp.dot(norm, r.smooth - o.offsets), jnp.dot(norm, r.exact - o.offsets)
     relu2 = lambda x: jnp.maximum(x, 0.0) ** 2
@@ -426,6 +438,6 @@ def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str
 
 __all__ = ["METRICS", "PEAKS", "FAIL_COST", "DEFAULT_SPEEDS", "TUNING_SETTINGS", "MAX_STEP",
            "Objective", "Rollout", "SpeedCost", "rollout_metrics", "closed_loop_abscissa",
-           "speed_cost", "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report",
+           "speed_cost", "speed_table", "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report",
            "smooth_max", "smooth_abs_max", "parse_weights", "metric_name", "tuning_settings",
            "passive_controller", "main_curve_direction"]

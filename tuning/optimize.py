@@ -41,7 +41,8 @@ import jaxtrack as jt
 from jaxtrack.numerics.xla import filter_jit
 
 from .fields import FieldMap, check_fields, tunable_fields, values_of
-from .objectives import FAIL_COST, Objective, aggregate_costs, report, speed_cost
+from .objectives import (FAIL_COST, Objective, aggregate_costs, report, speed_cost,
+                         speed_table)
 from .result import Design, TuneResult, speed_cost_key
 
 K_STARTS = ("lqr", "zero", "paper")
@@ -74,11 +75,24 @@ class Problem(eqx.Module):
     template: Any  # jaxtrack.Controller: u_max, tau, lag of the tuned controller
 
 
-def _member(z, speed, problem: Problem):
+def _member(z, speed, table, problem: Problem):
     d = problem.param.decode(z)
     sc = speed_cost(problem.objective, d.vehicle(problem.vehicle),
-                    d.controller(problem.template), speed)
+                    d.controller(problem.template), speed, table=table)
     return sc.cost, sc
+
+
+def _tables(z, problem: Problem):
+    """The track table of every speed's rollout, made outside the differentiated function
+    when the varied fields leave the stations the model reads unmoved (else ``None``: each
+    rollout tabulates inside, and the gradient follows the table). Tracing and compiling the
+    track's evaluation once instead of through the gradient's linearisation saves about a
+    third of the tuning gradient's tracing (benchmarks/gradient_compile.py)."""
+    if problem.param.fields.moves_readings:
+        return None
+    vehicle = problem.param.decode(jax.lax.stop_gradient(z)).vehicle(problem.vehicle)
+    return jax.vmap(lambda v: speed_table(problem.objective, vehicle, v))(
+        problem.objective.speeds)
 
 
 @filter_jit
@@ -89,8 +103,9 @@ def value_and_grad(z, problem: Problem):
     rollout succeeded and the gradient is finite (else zero, with cost ``FAIL_COST``), then
     combined by the chain rule of the aggregation (mean weights or soft-max weights).
     """
-    (c, sc), g = jax.vmap(jax.value_and_grad(_member, has_aux=True), in_axes=(None, 0, None))(
-        z, problem.objective.speeds, problem)
+    (c, sc), g = jax.vmap(jax.value_and_grad(_member, has_aux=True),
+                          in_axes=(None, 0, 0, None))(
+        z, problem.objective.speeds, _tables(z, problem), problem)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x.reshape(x.shape[0], -1)), axis=1)
                                 for x in jax.tree_util.tree_leaves(g)]), axis=0)
     good = sc.rollout.ok & finite & jnp.isfinite(c)
@@ -110,12 +125,13 @@ def objective_value(z, problem: Problem, adjoint=None):
     settings the objective's ``SolverSettings.adjoint`` decides (reverse mode by default);
     ``adjoint="forward"`` overrides it for ``jax.jvp`` (``"recursive"``, ``"direct"``: reverse).
     """
-    def member(v):
+    def member(v, table):
         d = problem.param.decode(z)
         return speed_cost(problem.objective, d.vehicle(problem.vehicle),
-                          d.controller(problem.template), v, adjoint).cost
+                          d.controller(problem.template), v, adjoint, table).cost
 
-    return aggregate_costs(problem.objective, jax.vmap(member)(problem.objective.speeds))[0]
+    costs = jax.vmap(member)(problem.objective.speeds, _tables(z, problem))
+    return aggregate_costs(problem.objective, costs)[0]
 
 
 @jax.custom_vjp

@@ -140,6 +140,12 @@ def tire_stations(vehicle) -> Any:
     return unit_positions(vehicle)[:, None] + TIRE_END[None, :] * vehicle.l_g
 
 
+#: The :class:`~jaxtrack.VehicleParams` fields that decide where :func:`track_sample` reads the
+#: track (the arm positions and the guiding tires' offset): a table of samples made for one
+#: vehicle serves every vehicle that differs from it in other fields only.
+READING_FIELDS = ("l_x", "l_g")
+
+
 def reading_offsets(vehicle) -> Any:
     """Offsets from the C.G. [m] of every station at which :func:`track_sample` reads the track:
     the C.G. and the Gauss-Legendre nodes of the four rail-offset integrals, (17,)."""

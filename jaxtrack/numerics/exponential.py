@@ -251,7 +251,7 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     G = val[:n_g]  # (N + 3, n)
     J = val[n_g + n_b:] - val[n_g:n_g + n_b]  # (B, n)
     D = der[n_g + n_b:] - der[n_g:n_g + n_b]
-    t_b = jax.lax.stop_gradient((table.breaks - m.s0) / m.speed)  # (B,)
+    t_b = (table.breaks - m.s0) / m.speed  # (B,): differentiable (the jumps move with it)
     t_k = (jnp.arange(n_int + 3) - 1.0) * h
     t_read = t_k - LEFT / m.speed  # where the samples were read
     # Sums over the breaks already passed, as step functions of the grid index k: the breaks

@@ -34,7 +34,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxtrack.model.dynamics import Model, outputs, reading_offsets, track_sample, vector_field
+from jaxtrack.model.dynamics import (  # noqa: F401  (READING_FIELDS: for tuning)
+    READING_FIELDS,
+    Model,
+    outputs,
+    reading_offsets,
+    track_sample,
+    vector_field,
+)
 from jaxtrack.numerics import exponential, xla
 
 ADAPTIVE = {
