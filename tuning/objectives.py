@@ -438,6 +438,7 @@ def report(objective: Objective, vehicle, controller, sc: SpeedCost) -> dict[str
 
 __all__ = ["METRICS", "PEAKS", "FAIL_COST", "DEFAULT_SPEEDS", "TUNING_SETTINGS", "MAX_STEP",
            "Objective", "Rollout", "SpeedCost", "rollout_metrics", "closed_loop_abscissa",
-           "speed_cost", "speed_table", "speed_costs", "speed_rollouts", "aggregate_costs", "evaluate", "report",
+           "speed_cost", "speed_table", "speed_costs", "speed_rollouts", "aggregate_costs",
+           "evaluate", "report",
            "smooth_max", "smooth_abs_max", "parse_weights", "metric_name", "tuning_settings",
            "passive_controller", "main_curve_direction"]

@@ -41,8 +41,7 @@ import jaxtrack as jt
 from jaxtrack.numerics.xla import filter_jit
 
 from .fields import FieldMap, check_fields, tunable_fields, values_of
-from .objectives import (FAIL_COST, Objective, aggregate_costs, report, speed_cost,
-                         speed_table)
+from .objectives import FAIL_COST, Objective, aggregate_costs, report, speed_cost, speed_table
 from .result import Design, TuneResult, speed_cost_key
 
 K_STARTS = ("lqr", "zero", "paper")
