@@ -5,7 +5,6 @@ on the guide-spring forces, passive at 12 and 20 m/s and active (the paper's pri
 """
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -97,53 +96,6 @@ def test_phi_functions_against_the_block_exponential():
     for k in range(4):
         ref = E[:n, k * n:(k + 1) * n]
         assert np.max(np.abs(np.asarray(phis[k]) - ref)) <= 1e-12 * np.max(np.abs(ref))
-
-
-def _break_tables():
-    """The short track's table at 20 m/s and ``jax.jvp``'s derivatives beside its breaks."""
-    from jaxtrack.model.dynamics import track_sample
-    from jaxtrack.numerics import exponential
-    from jaxtrack.numerics.rollout import break_stations, table_for
-
-    m, t1 = _model(20.0), jnp.asarray(float(SHORT.length) / 20.0)
-    table = eqx.filter_jit(table_for)(m, t1, N_SAVE, 1)
-    b = break_stations(SHORT, m.vehicle)
-    assert b.shape[0] > 0
-
-    @eqx.filter_jit
-    def jvp_sides(m):
-        f = lambda s: track_sample(m.track, s, m.vehicle)
-        return [jax.vmap(lambda s: jax.jvp(f, (s,), (jnp.ones_like(s),)))(b + sign
-                                                                        * exponential.LEFT)
-                for sign in (-1.0, 1.0)]
-
-    return m, t1, table, jvp_sides(m)
-
-
-def test_break_derivatives_are_the_samples_station_derivatives():
-    """The track table's station derivatives beside each break (one-sided differences of the
-    values, numerics/exponential.tabulate) against ``jax.jvp`` of the sample at the same
-    stations."""
-    _, _, table, ((vl, dl), (vr, dr)) = _break_tables()
-    for got, want, value in ((table.left, vl, vl), (table.right, vr, vr),
-                             (table.left_ds, dl, vl), (table.right_ds, dr, vr)):
-        for a, e, v in zip(*map(jax.tree.leaves, (got, want, value)), strict=True):
-            a, e = np.asarray(a), np.asarray(e)
-            # relative to the derivative's largest value, or to the value's per metre where
-            # the derivative is zero (measured: at most 3e-8 of it)
-            scale = max(np.max(np.abs(e)), np.max(np.abs(np.asarray(v))), 1e-300)
-            assert np.max(np.abs(a - e)) <= 1e-6 * scale, a.shape
-
-
-@pytest.mark.slow  # a rollout program of its own (the table as an argument)
-def test_break_derivatives_by_differences_change_the_forces_by_less_than_a_micronewton():
-    """A rollout fed the table with ``jax.jvp``'s derivatives beside the breaks instead of the
-    differences: guide forces within 1e-6 N (measured 5.5e-9 N)."""
-    m, t1, table, ((_, dl), (_, dr)) = _break_tables()
-    exact = table._replace(left_ds=dl, right_ds=dr)
-    forces = [_forces(run(m, t1, N_SAVE, jt.SolverSettings(), substeps=1,
-                          observe=default_observe, y0=None, table=tb)) for tb in (table, exact)]
-    assert np.max(np.abs(forces[0] - forces[1])) <= 1e-6
 
 
 def test_a_failed_run_is_flagged_not_passed_on():

@@ -71,9 +71,6 @@ _LAGRANGE = np.linalg.inv(np.vander(_NODES, 4, increasing=True)).astype(float)
 _CUBIC_TERM = np.array([0.0, 2.0, -3.0, 1.0])
 #: Station offset [m] at which tabulated samples are read: the left limit at a break.
 LEFT = 1e-6
-#: Station step [m] of the one-sided differences that give the samples' station derivatives
-#: beside a break (:func:`tabulate`).
-DS = 1e-5
 #: Rungs of the squaring ladder used for the partial steps at breaks (h/2 .. h/2^LADDER).
 LADDER = 6
 
@@ -98,34 +95,23 @@ class Table(NamedTuple):
 
 
 def tabulate(sample_fn, grid_s, break_s) -> Table:
-    """Tabulate ``sample_fn(s) -> TrackSample`` at the grid stations and around the breaks.
+    """Tabulate ``sample_fn(s) -> TrackSample`` at the grid stations and around the breaks."""
+    # The grid's samples are values only; the station derivative is needed on both sides of the
+    # breaks alone (a jvp over the whole grid cost three times the values: 138 against 46 ms
+    # for the paper run's 1340 samples of 17 stations each, measured).
+    n_b = break_s.shape[0]
+    grid = jax.vmap(sample_fn)(grid_s - LEFT)._replace(s=grid_s)
+    s_b = jnp.concatenate([break_s - LEFT, break_s + LEFT])
+    if n_b == 0:  # no breaks: empty leaves of the samples' shapes (no further evaluation)
+        val = der = jax.tree.map(lambda q: q[:0], grid)
+    else:
+        val, der = jax.vmap(lambda s: jax.jvp(sample_fn, (s,), (jnp.ones_like(s),)))(s_b)
 
-    One vmapped evaluation of values only, at the grid and at three stations on each side of
-    every break (``LEFT``, ``LEFT + DS``, ``LEFT + 2 DS`` away from it); each side's station
-    derivative is the one-sided second-order difference of its three (``DS`` = 10 um:
-    truncation ``DS^2 f'''/3`` and rounding ``eps f / DS``; tests/test_rollout.py checks them
-    against ``jax.jvp``). A ``jax.jvp`` of the sample instead put a second, larger copy of the
-    track's code into every rollout program (3,629 operations against the values' 2,142 on
-    the paper track, measured), for derivatives that only the break terms read.
-    """
-    n_g, n_b = grid_s.shape[0], break_s.shape[0]
-    k = jnp.arange(3.0) * DS
-    s_left = (break_s - LEFT)[:, None] - k  # (B, 3), moving away from the break
-    s_right = (break_s + LEFT)[:, None] + k
-    s_all = jnp.concatenate([grid_s - LEFT, jnp.ravel(s_left), jnp.ravel(s_right)])
-    samples = jax.vmap(sample_fn)(s_all)
-    grid = jax.tree.map(lambda q: q[:n_g], samples)._replace(s=grid_s)
+    def part(tree, a, b):
+        return jax.tree.map(lambda q: q[a:b], tree)
 
-    def side(a, sign):  # the samples at the break side starting at a, and d/ds there
-        q3 = jax.tree.map(lambda q: q[a:a + 3 * n_b].reshape((n_b, 3) + q.shape[1:]), samples)
-        val = jax.tree.map(lambda q: q[:, 0], q3)
-        der = jax.tree.map(lambda q: sign * (-3.0 * q[:, 0] + 4.0 * q[:, 1] - q[:, 2])
-                           / (2.0 * DS), q3)
-        return val, der._replace(s=jnp.ones_like(val.s))
-
-    left, left_ds = side(n_g, -1.0)
-    right, right_ds = side(n_g + 3 * n_b, 1.0)
-    return Table(grid, break_s, left, right, left_ds, right_ds)
+    return Table(grid, break_s, part(val, 0, n_b), part(val, n_b, None),
+                 part(der, 0, n_b), part(der, n_b, None))
 
 
 class Result(NamedTuple):
