@@ -135,7 +135,23 @@ class _FileProgress:
                 what = ", ".join(f"{n} {k}" for k, n in sorted(counts.items()))
                 if getattr(tr._tw, "width_of_current_line", 0):
                     tr.write("\n")
-                tr.write_line(f"{path}: {what} ({self.seconds[path]:.1f} s)")
+                node = getattr(getattr(report, "node", None), "gateway", None)
+                where = f", {node.id}" if node is not None else ""
+                tr.write_line(f"{path}: {what} ({self.seconds[path]:.1f} s{where})")
+
+
+# The default run's heaviest files (seconds of test time in one xdist worker, measured in the
+# default run at 21186fa, 2 cores): collected first, so that xdist's file-by-file scheduling
+# (--dist loadfile, in collection order) does not start one of them last while the other
+# worker idles (longest first); the other files keep their order.
+HEAVY_FIRST = ("test_rollout.py", "test_tuning.py", "test_sweep.py", "test_rails.py",
+               "test_riccati.py", "test_track.py", "test_active.py", "test_simulate.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    key = {id(it): (rank.get(it.path.name, len(HEAVY_FIRST)), k) for k, it in enumerate(items)}
+    items.sort(key=lambda it: key[id(it)])
 
 
 def pytest_configure(config):
