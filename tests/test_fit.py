@@ -109,6 +109,37 @@ def test_bad_input_through_the_command_line(tmp_path, capsys):
     assert not (tmp_path / "o" / "vehicle.toml").exists()
 
 
+def test_speed_pieces_follow_the_history():
+    """The model's constant-speed pieces: one for a constant speed (or a constant history, or
+    follow_speed False); at a step given as two knots one sample apart, the pieces before and
+    after it at the history's speeds, their start stations where the odometer read them, and
+    a short piece over the step at its mean speed."""
+    import types
+
+    st = np.linspace(0.0, 30.0, 301)
+    const = types.SimpleNamespace(s0=0.0, station=st, time=st / 10.0, speed=10.0,
+                                  speed_history=(np.array([0.0, 1.0, 2.0]), np.full(3, 10.0)))
+    for run in (const, types.SimpleNamespace(**{**vars(const), "speed_history": None})):
+        s0, v, t = F.speed_pieces(run)
+        assert s0.tolist() == [0.0] and v.tolist() == [10.0] and t == pytest.approx([3.0])
+    t = np.linspace(0.0, 2.0, 401)
+    s = np.where(t < 1.0, 10.0 * t, 10.0 + 12.0 * (t - 1.0))
+    step = types.SimpleNamespace(s0=0.0, station=s, time=t, speed=11.0, speed_history=(
+        np.array([0.0, 0.995, 1.0, 2.0]), np.array([10.0, 10.0, 12.0, 12.0])))
+    s0, v, dur = F.speed_pieces(step)
+    np.testing.assert_allclose(s0, [0.0, 9.95, 10.0], rtol=1e-12)
+    np.testing.assert_allclose(v, [10.0, 11.0, 12.0], rtol=1e-12)
+    np.testing.assert_allclose(dur, [0.995, 0.05 / 11.0, 1.0], rtol=1e-12)
+    s0, v, dur = F.speed_pieces(step, follow_speed=False)
+    assert v.tolist() == [11.0] and dur == pytest.approx([22.0 / 11.0])
+    # a dense history is merged to at most max_pieces pieces, covering the run
+    dense = types.SimpleNamespace(**{**vars(step), "speed_history": (
+        t[::2], 11.0 + np.sin(t[::2]))})
+    s0, v, dur = F.speed_pieces(dense, max_pieces=16)
+    assert len(s0) <= 16 and s0[0] == 0.0
+    assert float(np.sum(v * dur)) == pytest.approx(s[-1], rel=1e-12)
+
+
 # --- through the rollout (slow: XLA compiles of the Jacobian and the solver) -------------------
 
 

@@ -73,7 +73,11 @@ class Group(eqx.Module):
     sigma: Any  # (R, C)
     bias_index: Any  # (R,) int: the first bias parameter of each run
     v_local: Any  # (R, n) the run's speed at each sample [m/s] (its speed history)
-    n_save: int = eqx.field(static=True)
+    piece_s0: Any  # (R, P) start station of each constant-speed piece of the model [m]
+    piece_v: Any  # (R, P) its speed [m/s]
+    piece_t: Any  # (R, P) its duration [s]
+    v_model: Any  # (R, n) the model's speed at each sample (its piece's) [m/s]
+    n_save: int = eqx.field(static=True)  # saves per piece
     substeps: int = eqx.field(static=True)
     observe: _Observe = eqx.field(static=True)
 
@@ -110,25 +114,45 @@ def _offset(z, pb: Problem):
     return dt, ds
 
 
-def _predict_run(vehicle, g: Group, track, speed, s0, t1, station, v_local, offsets, abs_yaw,
-                 lat):
-    dt, ds = offsets
-    model = jt.Model(vehicle, track, speed, s0)
+def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw):
+    """The model over the run's constant-speed pieces, the state carried from one piece's end
+    to the next's start: ``(stations (m,), outputs (m, C), ok)`` (outputs with the yaw rate's
+    kinematic part ``v kappa`` at the piece's speed)."""
     settings = jt.SolverSettings(substeps=g.substeps)
-    r = jt.rollout(model, t1, g.n_save, settings, observe=g.observe)
-    vals, kappa = r.observed
-    vals = vals + abs_yaw[None, :] * speed * kappa[:, None]
-    s_model = s0 + speed * r.ts
-    pred = jax.vmap(lambda col: jnp.interp(station - speed * dt - ds, s_model, col),
+
+    def piece(y, xs):
+        v, s0, t1 = xs
+        r = jt.rollout(jt.Model(vehicle, track, v, s0), t1, g.n_save, settings, y0=y,
+                       observe=g.observe)
+        vals, kappa = r.observed
+        vals = vals + abs_yaw[None, :] * v * kappa[:, None]
+        return r.ys[-1], (s0 + v * r.ts, vals, r.ok)
+
+    if ps0.shape[0] == 1:  # one constant speed: a single rollout from rest
+        _, (s, vals, ok) = piece(None, (pv[0], ps0[0], pt[0]))
+        return s, vals, ok
+    _, (s, vals, ok) = jax.lax.scan(piece, jnp.zeros(jt.N_STATES), (pv, ps0, pt))
+    # each piece's last save is the next piece's first station: keep the later piece's
+    s = jnp.concatenate([s[:, :-1].ravel(), s[-1, -1:]])
+    vals = jnp.concatenate([vals[:, :-1].reshape(-1, vals.shape[-1]), vals[-1, -1:]])
+    return s, vals, jnp.all(ok)
+
+
+def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_model, offsets,
+                 abs_yaw, lat):
+    dt, ds = offsets
+    s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw)
+    pred = jax.vmap(lambda col: jnp.interp(station - v_model * dt - ds, s_model, col),
                     in_axes=1, out_axes=1)(vals)
-    # the kinematic parts at the sample's own speed (the rollout runs at the mean speed):
-    # yaw rate + (v_i - v) kappa, lateral acceleration + (v_i^2 - v^2) kappa cos(theta)
+    # the kinematic parts at the sample's own speed where it differs from the model's (the
+    # mean speed, or the piece's): yaw rate + (v_i - v) kappa, lateral acceleration
+    # + (v_i^2 - v^2) kappa cos(theta)
     ti = jax.vmap(track.inputs)(station)
-    dv = v_local - speed
+    dv = v_local - v_model
     pred = pred + (abs_yaw[None, :] * (dv * ti.curvature)[:, None]
-                   + lat[None, :] * ((v_local**2 - speed**2) * ti.curvature
+                   + lat[None, :] * ((v_local**2 - v_model**2) * ti.curvature
                                      * jnp.cos(ti.cant))[:, None])
-    return pred, r.ok
+    return pred, ok
 
 
 def predictions(z, pb: Problem):
@@ -138,9 +162,9 @@ def predictions(z, pb: Problem):
     out = []
     for g in pb.groups:
         pred, ok = jax.vmap(
-            lambda tr, v, s0, t1, st, vl, g=g: _predict_run(vehicle, g, tr, v, s0, t1, st, vl,
-                                                            dt, pb.abs_yaw, pb.lat))(
-            g.track, g.speed, g.s0, g.t1, g.station, g.v_local)
+            lambda tr, ps0, pv, pt, st, vl, vm, g=g: _predict_run(
+                vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat))(
+            g.track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model)
         out.append((pred, ok))
     return out
 
@@ -238,6 +262,52 @@ def solve(z0, pb: Problem, *, max_steps: int = 60, progress=None):
 
 # --- building the problem ---------------------------------------------------------------------
 
+#: At most this many constant-speed pieces per run (a denser speed history is merged).
+MAX_SPEED_PIECES = 64
+
+
+def speed_pieces(run: MeasuredRun, follow_speed: bool = True,
+                 max_pieces: int = MAX_SPEED_PIECES) -> tuple[np.ndarray, ...]:
+    """The model's constant-speed pieces of ``run``: ``(start station [m], speed [m/s],
+    duration [s])`` per piece.
+
+    A run at a constant speed, or any run with ``follow_speed`` False, is one piece at the
+    run's (mean) speed. A run with a speed history is cut at the history's knots (their stations
+    from the run's time and station axes; at most ``max_pieces`` pieces, consecutive knot
+    intervals merged evenly beyond that); each piece runs at the time average of the
+    piecewise-linear history over it (exact for a history that is linear between knots where it
+    is constant: a step in speed is two knots one sample apart); neighbouring pieces at the
+    same speed are merged."""
+    s_start, s_end = float(run.s0), float(run.station[-1])
+    if run.speed_history is None or not follow_speed:
+        return (np.array([s_start]), np.array([float(run.speed)]),
+                np.array([(s_end - s_start) / float(run.speed)]))
+    ht, hv = (np.asarray(x, float) for x in run.speed_history)
+    t_of = lambda s: np.interp(s, run.station, run.time)
+    s_of = lambda t: np.interp(t, run.time, run.station)
+    t_a, t_b = float(t_of(s_start)), float(t_of(s_end))
+    knots = ht[(ht > t_a) & (ht < t_b)]
+    if knots.size + 1 > max_pieces:  # merge: every k-th knot
+        k = -(-(knots.size + 1) // max_pieces)
+        knots = knots[k - 1::k]
+    te = np.concatenate([[t_a], knots, [t_b]])
+    se = np.concatenate([[s_start], s_of(knots), [s_end]])
+    keep = np.concatenate([[True], np.diff(se) > 1e-9])  # drop zero-length pieces
+    keep[-1] = True
+    te, se = te[keep], se[keep]
+    grid = np.union1d(te, ht[(ht > t_a) & (ht < t_b)])
+    vg = np.interp(grid, ht, hv)
+    cum = np.concatenate([[0.0], np.cumsum(0.5 * (vg[1:] + vg[:-1]) * np.diff(grid))])
+    dist = np.diff(np.interp(te, grid, cum))  # the history's distance over each piece
+    v = dist / np.diff(te)  # its time average there
+    # neighbours at the same speed are one piece (a constant history is one rollout)
+    same = np.abs(np.diff(v)) <= 1e-12 * v[1:]
+    keep = np.concatenate([[True], ~same, [True]])
+    te, se = te[keep], se[keep]
+    v = v[np.concatenate([[True], ~same])]
+    return se[:-1], v, np.diff(se) / v
+
+
 def _structure(run: MeasuredRun):
     tr = run.track if run.rails is None else jt.Guideway(run.track, run.rails)
     return tr, jax.tree_util.tree_structure(tr), tuple(
@@ -247,8 +317,12 @@ def _structure(run: MeasuredRun):
 def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                   fit_bias: bool = False, fit_station_offset: bool = False,
                   transform: str = "log", bounds=None,
-                  dt_model: float = 0.01) -> tuple[Problem, np.ndarray, dict]:
+                  dt_model: float = 0.01,
+                  follow_speed: bool = True) -> tuple[Problem, np.ndarray, dict]:
     """The :class:`Problem` of fitting ``fit`` (field names) to ``runs`` and its start ``z0``.
+
+    ``follow_speed``: a run with a speed history is simulated as consecutive constant-speed
+    pieces that follow it (:func:`speed_pieces`); False: one rollout at its mean speed.
 
     Every run must carry the same channels. ``dt_model`` [s] is the model's save interval (the
     rollout's output is interpolated from it to the samples; one exponential step per
@@ -274,11 +348,12 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
     lat = jnp.asarray([1.0 if n == "lat_accel_body_m_s2" else 0.0 for n in names])
     # groups of runs with the same track layout
     keyed: dict[Any, list[int]] = {}
-    tracks = []
+    tracks, pieces = [], []
     for i, r in enumerate(runs):
         tr, treedef, shapes = _structure(r)
         tracks.append(tr)
-        keyed.setdefault((treedef, shapes), []).append(i)
+        pieces.append(speed_pieces(r, follow_speed))
+        keyed.setdefault((treedef, shapes, len(pieces[-1][0])), []).append(i)
     groups, order = [], []
     n_bias0 = 0
     for members in keyed.values():
@@ -286,9 +361,13 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
         # shapes rounded up (samples to 256, saves to 64) so that runs of nearly the same
         # length share one compiled fit (the padded samples carry zero weight)
         n = -(-max(len(r.station) for r in rs) // 256) * 256
-        t1 = np.array([r.duration for r in rs])
-        n_save = -(-(int(math.ceil(float(np.max(t1)) / dt_model)) + 1) // 64) * 64
-        interval = float(np.max(t1)) / (n_save - 1)
+        ps0, pv, pt = (np.stack([pieces[i][j] for i in members]) for j in range(3))
+        # saves per piece: one per dt_model over the longest piece, rounded up (to 64 for a
+        # single piece, to 32 per piece otherwise)
+        t1 = np.max(pt)
+        q = 64 if pt.shape[1] == 1 else 32
+        n_save = -(-(int(math.ceil(float(t1) / dt_model)) + 1) // q) * q
+        interval = float(t1) / (n_save - 1)
         sub = 1 if interval <= 0.05 else int(2 ** math.ceil(math.log2(interval / 0.05)))
         pad = lambda a, m=n: np.concatenate([a, np.full((m - len(a),) + a.shape[1:], a[-1])])
         station = np.stack([pad(r.station) for r in rs])
@@ -297,13 +376,17 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                                          np.zeros(n - len(r.station))]) for r in rs])
         sig = np.stack([[r.sigma()[c] for c in names] for r in rs])
         v_local = np.stack([pad(r.speed_at_samples()) for r in rs])
+        v_model = np.stack([pad(pieces[i][1][np.clip(np.searchsorted(
+            pieces[i][0], r.station, side="right") - 1, 0, None)]) for i, r in
+            zip(members, rs, strict=True)])
         direction = _main_direction(rs[0].track)
         track = jax.tree.map(lambda *x: jnp.stack(x), *[tracks[i] for i in members])
         f = lambda x: jnp.asarray(x, float)
-        groups.append(Group(track, f([r.speed for r in rs]), f([r.s0 for r in rs]), f(t1),
+        groups.append(Group(track, f([r.speed for r in rs]), f([r.s0 for r in rs]),
+                            f([r.duration for r in rs]),
                             f(station), f(values), f(mask), f(sig),
                             jnp.asarray(n_bias0 + C * np.arange(len(rs))), f(v_local),
-                            n_save, sub,
+                            f(ps0), f(pv), f(pt), f(v_model), n_save, sub,
                             _Observe(names, direction)))
         n_bias0 += C * len(rs)
         order += members
@@ -469,7 +552,7 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
              fit_station_offset: bool = False,
              transform: str = "log", bounds=None, start=None, max_steps: int = 60,
              dt_model: float = 0.01, bandwidth: float | None = None,
-             progress=None) -> dict[str, Any]:
+             follow_speed: bool = True, progress=None) -> dict[str, Any]:
     """Fit ``fit`` to the measured ``runs`` (:class:`tuning.measured.MeasuredRun`) and report.
 
     Args:
@@ -477,6 +560,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
         fit: field names (``"K_g,C_g"`` or a sequence), physical fields only.
         vehicle: the base vehicle (default: the first run's).
         fit_offset, fit_bias: also fit a time offset [s] / one bias per channel and run.
+        follow_speed: simulate a run with a speed history as constant-speed pieces that
+            follow it (:func:`speed_pieces`; False: one rollout at its mean speed).
         transform: ``"log"`` (positive) or ``"sigmoid"`` (inside ``bounds``).
         start: ``{field: value}`` starting values (default: the base vehicle's).
         progress: a stream for progress lines (e.g. ``sys.stderr``) or None.
@@ -495,7 +580,7 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
     pb, z0, info = build_problem(runs, fit, vehicle=vehicle, fit_offset=fit_offset,
                                  fit_bias=fit_bias, fit_station_offset=fit_station_offset,
                                  transform=transform, bounds=bounds,
-                                 dt_model=dt_model)
+                                 dt_model=dt_model, follow_speed=follow_speed)
     labels = info["labels"]
     r0 = np.asarray(residuals_jit(jnp.asarray(z0), pb))
     if not np.all(np.isfinite(r0)):
@@ -613,7 +698,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
 
 
 def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
-                   fit_bias: bool = True, progress=None, **field_kwargs) -> dict[str, Any]:
+                   fit_bias: bool = True, follow_speed: bool = True, progress=None,
+                   **field_kwargs) -> dict[str, Any]:
     """Fit the synthetic field test (:func:`jaxtrack.studies.fieldtest.field_run`, with every
     mismatch) for each seed and count how often the 95 % intervals contain the hidden values:
     HAC with the fixed-b critical value (what :func:`identify` reports) and the i.i.d. ones
@@ -628,7 +714,7 @@ def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
             fr = field_run(None, seed, v0=v, **field_kwargs)
             runs.append(fr["run"])
             hidden = fr["truth"]["hidden"]
-        rep = identify(runs, fit, fit_bias=fit_bias)
+        rep = identify(runs, fit, fit_bias=fit_bias, follow_speed=follow_speed)
         rec = dict(seed=seed, values=rep["values"], hidden={k: hidden[k] for k in fit},
                    in_hac={}, in_iid={}, z_error={})
         for j, k in enumerate(fit):

@@ -23,8 +23,10 @@ conditions TOML (:mod:`tuning.measured`'s format), seeded:
   the state carried from one piece's end to the next piece's start (piecewise-constant speed
   with continuous state: the dynamics see every speed change as a step in v). The "measured"
   time axis is the pieces' times run together; the run's TOML gives the piece speeds as its
-  speed history and the CSV an odometer column ``station_m``, so the fit runs in station at
-  the mean speed.
+  speed history (each piece's speed at its start and one sample before its end, linear in
+  between: the steps as a speed sensor sampled with the channels sees them) and the CSV an
+  odometer column ``station_m``; the fit runs in station and follows the history in
+  constant-speed pieces (``tuning.fit.speed_pieces``).
 
 The hidden parameters and every setting are returned with the run (``truth``) and written to
 ``truth.json``; the fit never reads them.
@@ -210,9 +212,13 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
     station = np.interp(t_meas, t, s)
     columns = {"time_s": t_meas, "station_m": station}
     columns.update({c: meas[:, i] for i, c in enumerate(channels)})
-    t_mid = t_start + 0.5 * np.diff(np.append(t_start, t[-1]))
+    # the speed history as a speed sensor sampled with the channels sees the steps: each
+    # piece's speed from its start to one sample before its end (linear in between)
+    t_end = np.append(t_start[1:], t[-1])
+    ht = np.column_stack([t_start, t_end - 1.0 / sample_rate_hz]).ravel()
+    hv = np.repeat(speeds, 2)
     conditions = {"name": name, "track": "track.toml",
-                  "speed_history": {"time_s": t_mid.tolist(), "speed_m_s": speeds.tolist()}}
+                  "speed_history": {"time_s": ht.tolist(), "speed_m_s": hv.tolist()}}
     if survey is not None:
         conditions = {**conditions, "rails": f"{name}_rails.csv"}
     truth = dict(seed=seed, v0_m_s=v0, hidden=hid, bias={c: float(b) for c, b in
@@ -233,8 +239,6 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
         if survey is not None:
             jt.write_csv(d / f"{name}_rails.csv", survey)
         jt.write_json(d / f"{name}_truth.json", truth)
-    ht = np.asarray(t_mid)
-    hv = np.asarray(speeds)
     out["run"] = MeasuredRun(
         name, "station", station, t_meas, {c: meas[:, i] for i, c in enumerate(channels)},
         design, float(np.trapezoid(hv, ht) / (ht[-1] - ht[0])), (ht, hv), 0.0, base,
