@@ -94,6 +94,7 @@ class Problem(eqx.Module):
     fit_offset: bool = eqx.field(static=True)
     fit_bias: bool = eqx.field(static=True)
     fit_station_offset: bool = eqx.field(static=True, default=False)
+    fit_smoothing: bool = eqx.field(static=True, default=False)
     abs_yaw: Any = None  # (C,) 1.0 for yaw_rate_abs_body_rad_s
     lat: Any = None  # (C,) 1.0 for lat_accel_body_m_s2
 
@@ -104,7 +105,21 @@ def _vehicle(z, pb: Problem):
 
 
 def _n_offsets(pb: Problem) -> int:
-    return int(pb.fit_offset) + int(pb.fit_station_offset)
+    return int(pb.fit_offset) + int(pb.fit_station_offset) + int(pb.fit_smoothing)
+
+
+def _smoothing_factor(z, pb: Problem):
+    """The track smoothing window's factor on the track file's, ``exp(z)`` (1 unless fitted)."""
+    if not pb.fit_smoothing:
+        return jnp.ones(())
+    return jnp.exp(z[pb.n_phys + int(pb.fit_offset) + int(pb.fit_station_offset)])
+
+
+def _with_smoothing(track, factor):
+    """``track`` (a design track, or a Guideway on one) with its smoothing window scaled."""
+    if isinstance(track, jt.Guideway):
+        return eqx.tree_at(lambda t: t.track.smoothing, track, track.track.smoothing * factor)
+    return eqx.tree_at(lambda t: t.smoothing, track, track.smoothing * factor)
 
 
 def _offset(z, pb: Problem):
@@ -159,12 +174,14 @@ def predictions(z, pb: Problem):
     """The model at every measured sample, per group: a list of ``(R, n, C)`` and ``ok`` (R,)."""
     vehicle = _vehicle(z, pb)
     dt = _offset(z, pb)  # (dt, ds)
+    fs = _smoothing_factor(z, pb)
     out = []
     for g in pb.groups:
+        track = _with_smoothing(g.track, fs) if pb.fit_smoothing else g.track
         pred, ok = jax.vmap(
             lambda tr, ps0, pv, pt, st, vl, vm, g=g: _predict_run(
                 vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat))(
-            g.track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model)
+            track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model)
         out.append((pred, ok))
     return out
 
@@ -317,12 +334,14 @@ def _structure(run: MeasuredRun):
 def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                   fit_bias: bool = False, fit_station_offset: bool = False,
                   transform: str = "log", bounds=None,
-                  dt_model: float = 0.01,
-                  follow_speed: bool = True) -> tuple[Problem, np.ndarray, dict]:
+                  dt_model: float = 0.01, follow_speed: bool = True,
+                  fit_smoothing: bool = False) -> tuple[Problem, np.ndarray, dict]:
     """The :class:`Problem` of fitting ``fit`` (field names) to ``runs`` and its start ``z0``.
 
     ``follow_speed``: a run with a speed history is simulated as consecutive constant-speed
     pieces that follow it (:func:`speed_pieces`); False: one rollout at its mean speed.
+    ``fit_smoothing``: also fit the design track's moving-average window, ``w = w_file exp(z)``
+    (one factor for every run's track; the track files must give a window > 0).
 
     Every run must carry the same channels. ``dt_model`` [s] is the model's save interval (the
     rollout's output is interpolated from it to the samples; one exponential step per
@@ -339,6 +358,15 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                              f"{runs[0].source}'s {list(names)}: every run of one fit must "
                              "carry the same channels, in the same order")
     vehicle = runs[0].vehicle if vehicle is None else vehicle
+    if fit_smoothing:
+        for r in runs:
+            if not float(r.track.smoothing) > 0:
+                raise ValueError(f"{r.source}: the track's smoothing window is "
+                                 f"{float(r.track.smoothing):g} m: fitting it needs a window > 0 "
+                                 "in the track file (it is fitted as a factor on it)")
+        if len({float(r.track.smoothing) for r in runs}) > 1:
+            raise ValueError("identify: fitting the track smoothing needs one smoothing window "
+                             "in every run's track file")
     fmap = FieldMap.create(vehicle, fit, bounds=bounds, transform=transform)
     allf = tunable_fields()
     idx = np.array([allf.index(n) for n in fit])
@@ -391,11 +419,13 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
         n_bias0 += C * len(rs)
         order += members
     pb = Problem(fmap, vehicle, jnp.asarray(idx), z_base, tuple(groups), len(fit),
-                 bool(fit_offset), bool(fit_bias), bool(fit_station_offset), abs_yaw, lat)
+                 bool(fit_offset), bool(fit_bias), bool(fit_station_offset), bool(fit_smoothing),
+                 abs_yaw, lat)
     z0 = np.concatenate([np.asarray(z_base)[idx], [0.0] * _n_offsets(pb),
                          [0.0] * (n_bias0 if fit_bias else 0)])
     labels = (list(fit) + (["time_offset"] if fit_offset else [])
-              + (["station_offset"] if fit_station_offset else []))
+              + (["station_offset"] if fit_station_offset else [])
+              + (["track_smoothing"] if fit_smoothing else []))
     if fit_bias:
         for i in order:
             labels += [f"bias[{runs[i].name}].{c}" for c in names]
@@ -552,7 +582,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
              fit_station_offset: bool = False,
              transform: str = "log", bounds=None, start=None, max_steps: int = 60,
              dt_model: float = 0.01, bandwidth: float | None = None,
-             follow_speed: bool = True, progress=None) -> dict[str, Any]:
+             follow_speed: bool = True, fit_smoothing: bool = False,
+             progress=None) -> dict[str, Any]:
     """Fit ``fit`` to the measured ``runs`` (:class:`tuning.measured.MeasuredRun`) and report.
 
     Args:
@@ -562,6 +593,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
         fit_offset, fit_bias: also fit a time offset [s] / one bias per channel and run.
         follow_speed: simulate a run with a speed history as constant-speed pieces that
             follow it (:func:`speed_pieces`; False: one rollout at its mean speed).
+        fit_smoothing: also fit the design track's smoothing window (a factor on the track
+            file's, :func:`build_problem`; reported as ``track_smoothing_m``).
         transform: ``"log"`` (positive) or ``"sigmoid"`` (inside ``bounds``).
         start: ``{field: value}`` starting values (default: the base vehicle's).
         progress: a stream for progress lines (e.g. ``sys.stderr``) or None.
@@ -580,7 +613,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
     pb, z0, info = build_problem(runs, fit, vehicle=vehicle, fit_offset=fit_offset,
                                  fit_bias=fit_bias, fit_station_offset=fit_station_offset,
                                  transform=transform, bounds=bounds,
-                                 dt_model=dt_model, follow_speed=follow_speed)
+                                 dt_model=dt_model, follow_speed=follow_speed,
+                                 fit_smoothing=fit_smoothing)
     labels = info["labels"]
     r0 = np.asarray(residuals_jit(jnp.asarray(z0), pb))
     if not np.all(np.isfinite(r0)):
@@ -633,6 +667,12 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
         extra["station_offset_m"] = dict(value=float(z[m] * DS_SCALE),
                                          se=float(u["se_hac"][m] * DS_SCALE),
                                          se_iid=float(u["se_iid"][m] * DS_SCALE))
+    if fit_smoothing:
+        m = n + int(fit_offset) + int(fit_station_offset)
+        w = float(runs[0].track.smoothing) * math.exp(z[m])
+        extra["track_smoothing_m"] = dict(
+            value=w, se=w * float(u["se_hac"][m]), se_iid=w * float(u["se_iid"][m]),
+            ci95=(w * math.exp(-crit * u["se_hac"][m]), w * math.exp(crit * u["se_hac"][m])))
     if fit_bias:
         k = n + _n_offsets(pb)
         for g in pb.groups:
@@ -698,7 +738,8 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
 
 
 def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
-                   fit_bias: bool = True, follow_speed: bool = True, progress=None,
+                   fit_bias: bool = True, follow_speed: bool = True,
+                   fit_smoothing: bool = False, progress=None,
                    **field_kwargs) -> dict[str, Any]:
     """Fit the synthetic field test (:func:`jaxtrack.studies.fieldtest.field_run`, with every
     mismatch) for each seed and count how often the 95 % intervals contain the hidden values:
@@ -714,9 +755,11 @@ def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
             fr = field_run(None, seed, v0=v, **field_kwargs)
             runs.append(fr["run"])
             hidden = fr["truth"]["hidden"]
-        rep = identify(runs, fit, fit_bias=fit_bias, follow_speed=follow_speed)
+        rep = identify(runs, fit, fit_bias=fit_bias, follow_speed=follow_speed,
+                       fit_smoothing=fit_smoothing)
         rec = dict(seed=seed, values=rep["values"], hidden={k: hidden[k] for k in fit},
-                   in_hac={}, in_iid={}, z_error={})
+                   in_hac={}, in_iid={}, z_error={},
+                   track_smoothing_m=rep["extra"].get("track_smoothing_m"))
         for j, k in enumerate(fit):
             zt = math.log(hidden[k])
             zh = float(rep["z"][j])
@@ -760,4 +803,5 @@ def report_json(rep: dict[str, Any]) -> dict[str, Any]:
 
 __all__ = ["DT_SCALE", "UNIDENTIFIED_SE", "Problem", "Group", "build_problem", "residuals",
            "jacobian", "solve", "identify", "uncertainty", "andrews_bandwidth", "newey_west",
-           "statement", "report_json", "SOLVER", "coverage_study", "fixed_b_critical_value"]
+           "statement", "report_json", "SOLVER", "coverage_study", "fixed_b_critical_value",
+           "speed_pieces", "MAX_SPEED_PIECES"]

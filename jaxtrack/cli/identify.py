@@ -43,6 +43,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="also fit a time offset of the sensors' clock [s]")
     p.add_argument("--bias", action="store_true",
                    help="also fit a constant bias of each channel in each run")
+    p.add_argument("--fit-smoothing", action="store_true",
+                   help="also fit the track's smoothing window (a factor on the track file's; "
+                        "one for all runs)")
     p.add_argument("--bounded", action="store_true",
                    help="keep each fitted field inside its default bounds (sigmoid) instead of "
                         "only positive (log)")
@@ -98,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
 
     with jt.OutputDir(args.out, option="--out", command="jaxtrack identify") as out:
         rep = identify(runs, fit, vehicle=vehicle, fit_offset=args.offset, fit_bias=args.bias,
+                       fit_smoothing=args.fit_smoothing,
                        transform="sigmoid" if args.bounded else "log", start=start,
                        max_steps=args.max_steps, dt_model=args.dt_model,
                        bandwidth=args.bandwidth, progress=sys.stderr)
