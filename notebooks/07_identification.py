@@ -20,8 +20,9 @@
 # prints. Here a synthetic field test stands in for the measured run: a hidden vehicle runs
 # over irregular rails, on a track smoothed differently from the track file, at a speed that
 # varies by $\pm 5\,\%$, sampled at 200 Hz with noisy, biased sensors
-# (`jaxtrack.studies.fieldtest`, docs/identification.md). The fit knows none of that: it runs
-# the design track at the run's mean speed.
+# (`jaxtrack.studies.fieldtest`, docs/identification.md). The fit knows only what a test
+# records: the design track file, the rail survey and the run's speed history (which it
+# follows in constant-speed pieces).
 #
 # We fit $K_g$, $C_g$, $K_\alpha$ and the sensor biases by Levenberg-Marquardt through the
 # rollout (`tuning.fit.identify`, what `jaxtrack identify` runs), look at the residuals, ask
@@ -116,11 +117,13 @@ print({k: float(getattr(back, k)) for k in ("K_g", "C_g", "K_alpha")})
 #
 # Each seed draws new rails, noise, biases and speed-variation phase; the fit's 95 % intervals
 # (HAC with the fixed-b critical value) should contain the hidden values in about 95 % of the
-# fits, with a binomial spread of $\sqrt{n\,0.95\,0.05}$; the i.i.d. intervals under-cover.
+# fits, with a binomial spread of $\sqrt{n\,0.95\,0.05}$. The track's smoothing window is
+# fitted too (a wrong window biases $K_g$); $C_g$ under-covers: the rail survey's error biases
+# it low (docs/identification.md, section 6).
 
 # %%
 if SEEDS:
-    cov = idfit.coverage_study(range(100, 100 + SEEDS), speeds=(15.0,))
+    cov = idfit.coverage_study(range(100, 100 + SEEDS), speeds=(15.0,), fit_smoothing=True)
     print(f"{cov['n']} fits: expected {cov['expected']:.1f} +- {cov['binomial_sd']:.1f}")
     for k in cov["fit"]:
         print(f"  {k}: HAC {cov['hac'][k]} / {cov['n']}, i.i.d. {cov['iid'][k]} / {cov['n']}")
