@@ -4,6 +4,7 @@ machinery against independent references, and the fit on the synthetic field tes
 import math
 import os
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -178,6 +179,26 @@ def test_jacobian_matches_finite_differences_and_k_stop_unidentified(clean_run):
     assert not u["identified"][k] and np.isinf(u["se_hac"][k])
     assert all(u["identified"][info["labels"].index(n)] for n in ("K_g", "C_g", "K_alpha"))
     assert any("K_stop" in t for t in F.statement(u["combinations"], info["labels"], 4))
+
+
+@pytest.mark.slow
+def test_tables_made_once_give_the_same_residuals_and_jacobian(clean_run):
+    """A fit whose quantities leave the track readings unmoved makes its pieces' track tables
+    once (build_problem); the residuals and their Jacobian equal those of rollouts that
+    tabulate their own (the tables removed from the problem)."""
+    pb, z0, _ = F.build_problem([clean_run], "K_g,C_g,K_alpha", fit_offset=True,
+                                dt_model=0.02)
+    assert all(g.tables is not None for g in pb.groups)
+    bare = eqx.tree_at(lambda p: [g.tables for g in p.groups], pb,
+                       [None] * len(pb.groups), is_leaf=lambda x: x is None)
+    z = jnp.asarray(z0) + 0.05
+    for f, rtol in ((F.residuals_jit, 1e-12), (F.jacobian, 1e-10)):
+        a, b = np.asarray(f(z, pb)), np.asarray(f(z, bare))
+        np.testing.assert_allclose(a, b, rtol=rtol, atol=rtol * np.max(np.abs(b)))
+    # a fitted reading field (l_g) or the fitted smoothing: no tables made
+    for kw in (dict(fit="K_g,l_g"), dict(fit="K_g", fit_smoothing=True)):
+        pb2, _, _ = F.build_problem([clean_run], kw.pop("fit"), dt_model=0.02, **kw)
+        assert all(g.tables is None for g in pb2.groups)
 
 
 @pytest.mark.slow

@@ -36,6 +36,7 @@ import numpy as np
 import optimistix as optx
 
 import jaxtrack as jt
+from jaxtrack.numerics.rollout import READING_FIELDS, table_for
 from jaxtrack.numerics.xla import filter_jit
 from jaxtrack.studies.measured import MeasuredRun, channel_values
 
@@ -80,6 +81,9 @@ class Group(eqx.Module):
     n_save: int = eqx.field(static=True)  # saves per piece
     substeps: int = eqx.field(static=True)
     observe: _Observe = eqx.field(static=True)
+    # the track tables of every piece's rollout, leaves (R, P, ...), made once when building
+    # the problem if no fitted quantity moves them (None: each rollout tabulates its own)
+    tables: Any = None
 
 
 class Problem(eqx.Module):
@@ -129,24 +133,25 @@ def _offset(z, pb: Problem):
     return dt, ds
 
 
-def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw):
+def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None):
     """The model over the run's constant-speed pieces, the state carried from one piece's end
     to the next's start: ``(stations (m,), outputs (m, C), ok)`` (outputs with the yaw rate's
     kinematic part ``v kappa`` at the piece's speed)."""
     settings = jt.SolverSettings(substeps=g.substeps)
 
     def piece(y, xs):
-        v, s0, t1 = xs
+        v, s0, t1, table = xs
         r = jt.rollout(jt.Model(vehicle, track, v, s0), t1, g.n_save, settings, y0=y,
-                       observe=g.observe)
+                       observe=g.observe, table=table)
         vals, kappa = r.observed
         vals = vals + abs_yaw[None, :] * v * kappa[:, None]
         return r.ys[-1], (s0 + v * r.ts, vals, r.ok)
 
     if ps0.shape[0] == 1:  # one constant speed: a single rollout from rest
-        _, (s, vals, ok) = piece(None, (pv[0], ps0[0], pt[0]))
+        first = None if tables is None else jax.tree.map(lambda q: q[0], tables)
+        _, (s, vals, ok) = piece(None, (pv[0], ps0[0], pt[0], first))
         return s, vals, ok
-    _, (s, vals, ok) = jax.lax.scan(piece, jnp.zeros(jt.N_STATES), (pv, ps0, pt))
+    _, (s, vals, ok) = jax.lax.scan(piece, jnp.zeros(jt.N_STATES), (pv, ps0, pt, tables))
     # each piece's last save is the next piece's first station: keep the later piece's
     s = jnp.concatenate([s[:, :-1].ravel(), s[-1, -1:]])
     vals = jnp.concatenate([vals[:, :-1].reshape(-1, vals.shape[-1]), vals[-1, -1:]])
@@ -154,9 +159,9 @@ def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw):
 
 
 def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_model, offsets,
-                 abs_yaw, lat):
+                 abs_yaw, lat, tables=None):
     dt, ds = offsets
-    s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw)
+    s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw, tables)
     pred = jax.vmap(lambda col: jnp.interp(station - v_model * dt - ds, s_model, col),
                     in_axes=1, out_axes=1)(vals)
     # the kinematic parts at the sample's own speed where it differs from the model's (the
@@ -179,9 +184,10 @@ def predictions(z, pb: Problem):
     for g in pb.groups:
         track = _with_smoothing(g.track, fs) if pb.fit_smoothing else g.track
         pred, ok = jax.vmap(
-            lambda tr, ps0, pv, pt, st, vl, vm, g=g: _predict_run(
-                vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat))(
-            track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model)
+            lambda tr, ps0, pv, pt, st, vl, vm, tb, g=g: _predict_run(
+                vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat, tb))(
+            track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model,
+            g.tables)
         out.append((pred, ok))
     return out
 
@@ -416,6 +422,8 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                             jnp.asarray(n_bias0 + C * np.arange(len(rs))), f(v_local),
                             f(ps0), f(pv), f(pt), f(v_model), n_save, sub,
                             _Observe(names, direction)))
+        if not fit_smoothing and not set(fit) & set(READING_FIELDS):
+            groups[-1] = _with_tables(groups[-1], vehicle)
         n_bias0 += C * len(rs)
         order += members
     pb = Problem(fmap, vehicle, jnp.asarray(idx), z_base, tuple(groups), len(fit),
@@ -430,6 +438,24 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
         for i in order:
             labels += [f"bias[{runs[i].name}].{c}" for c in names]
     return pb, z0, dict(labels=labels, channels=list(names), order=order)
+
+
+@filter_jit
+def _piece_tables(vehicle, g: Group):
+    """The track table of every piece of every run of ``g`` (leaves (R, P, ...))."""
+    def one(track, s0, v, t1):
+        return table_for(jt.Model(vehicle, track, v, s0), t1, g.n_save, g.substeps)
+
+    per_run = lambda tr, s0, v, t1: jax.vmap(lambda a, b, c: one(tr, a, b, c))(s0, v, t1)
+    return jax.vmap(per_run)(g.track, g.piece_s0, g.piece_v, g.piece_t)
+
+
+def _with_tables(g: Group, vehicle) -> Group:
+    """``g`` with its pieces' track tables made once (for a fit whose quantities do not move
+    the stations the model reads, nor the track: the tables are then constants of the fit, and
+    the residuals and their Jacobian neither trace nor differentiate the track's code)."""
+    return eqx.tree_at(lambda q: q.tables, g, _piece_tables(vehicle, g),
+                       is_leaf=lambda x: x is None)
 
 
 def _main_direction(track):
