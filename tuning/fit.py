@@ -36,7 +36,7 @@ import numpy as np
 import optimistix as optx
 
 import jaxtrack as jt
-from jaxtrack.numerics.rollout import READING_FIELDS, table_for
+from jaxtrack.numerics.rollout import table_for
 from jaxtrack.numerics.xla import filter_jit
 from jaxtrack.studies.measured import MeasuredRun, channel_values
 
@@ -422,7 +422,7 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                             jnp.asarray(n_bias0 + C * np.arange(len(rs))), f(v_local),
                             f(ps0), f(pv), f(pt), f(v_model), n_save, sub,
                             _Observe(names, direction)))
-        if not fit_smoothing and not set(fit) & set(READING_FIELDS):
+        if not fit_smoothing and not fmap.moves_readings:
             groups[-1] = _with_tables(groups[-1], vehicle)
         n_bias0 += C * len(rs)
         order += members

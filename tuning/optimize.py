@@ -84,9 +84,9 @@ def _member(z, speed, table, problem: Problem):
 def _tables(z, problem: Problem):
     """The track table of every speed's rollout, made outside the differentiated function
     when the varied fields leave the stations the model reads unmoved (else ``None``: each
-    rollout tabulates inside, and the gradient follows the table). Tracing and compiling the
-    track's evaluation once instead of through the gradient's linearisation saves about a
-    third of the tuning gradient's tracing (benchmarks/gradient_compile.py)."""
+    rollout tabulates inside, and the gradient follows the table). Tracing the track's
+    evaluation once instead of through the gradient's linearisation shortened the tuning
+    gradient's tracing by 29 % (6.30 -> 4.45-4.51 s, benchmarks/gradient_compile.py)."""
     if problem.param.fields.moves_readings:
         return None
     vehicle = problem.param.decode(jax.lax.stop_gradient(z)).vehicle(problem.vehicle)
