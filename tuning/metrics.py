@@ -132,6 +132,10 @@ class Rollout(NamedTuple):
         num_steps: integration steps.
         error_estimate: the rollout's estimate of its guide-spring force error [N]
             (exponential integrator; NaN for the adaptive solvers).
+        abscissa: closed-loop spectral abscissa [1/s] at the rollout's speed: of the linear
+            part the exponential integrator took exactly (``jaxtrack.Rollout.linear_part``, no
+            second linearisation in the program), or of :func:`closed_loop_matrix` for the
+            adaptive solvers.
     """
 
     exact: Any
@@ -139,6 +143,7 @@ class Rollout(NamedTuple):
     ok: Any
     num_steps: Any
     error_estimate: Any
+    abscissa: Any
 
 
 def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
@@ -206,7 +211,11 @@ def rollout_metrics(vehicle, controller, track, speed, *, n_save: int, settings,
     value("actuator_force_rms_N", rms(u))
     value("lqr_cost", _trapezoid(power, dt))
     stack = lambda d: jnp.stack([d[m] for m in METRICS])
-    return Rollout(stack(exact), stack(smooth), ok, r.num_steps, r.error_estimate)
+    if r.linear_part is None:
+        abscissa = closed_loop_abscissa(vehicle, controller, speed)
+    else:
+        abscissa = jnp.max(jnp.linalg.eigvals(r.linear_part).real)
+    return Rollout(stack(exact), stack(smooth), ok, r.num_steps, r.error_estimate, abscissa)
 
 
 def rollout_table(vehicle, track, speed, *, n_save: int, settings):

@@ -95,16 +95,30 @@ def _tables(z, problem: Problem):
 
 
 @filter_jit
-def value_and_grad(z, problem: Problem):
+def tables(z, problem: Problem):
+    """The track tables of ``problem``'s speeds, once per tuning run (they follow neither the
+    gain nor any varied field unless the field map ``moves_readings``: then ``None``).
+
+    Passed to :func:`value_and_grad`, they keep the track's evaluation out of the gradient's
+    program: its tracing and XLA compilation shrink (docs/sweeps.md, "Compile options")."""
+    return _tables(z, problem)
+
+
+@filter_jit
+def value_and_grad(z, problem: Problem, tables=None):
     """Objective, sanitised gradient and per-speed :class:`SpeedCost` at ``z``.
 
     One vmapped ``value_and_grad`` over the speeds; each speed's gradient is kept only if its
     rollout succeeded and the gradient is finite (else zero, with cost ``FAIL_COST``), then
     combined by the chain rule of the aggregation (mean weights or soft-max weights).
+    ``tables``: :func:`tables` of ``(z, problem)`` (made here when ``None``); they depend on
+    the problem's speeds, track and reading fields only, so one serves a whole tuning run.
     """
+    if tables is None:
+        tables = _tables(z, problem)
     (c, sc), g = jax.vmap(jax.value_and_grad(_member, has_aux=True),
                           in_axes=(None, 0, 0, None))(
-        z, problem.objective.speeds, _tables(z, problem), problem)
+        z, problem.objective.speeds, tables, problem)
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x.reshape(x.shape[0], -1)), axis=1)
                                 for x in jax.tree_util.tree_leaves(g)]), axis=0)
     good = sc.rollout.ok & finite & jnp.isfinite(c)
@@ -134,30 +148,31 @@ def objective_value(z, problem: Problem, adjoint=None):
 
 
 @jax.custom_vjp
-def loss(z, problem: Problem):
+def loss(z, problem: Problem, tables=None):
     """The objective as a differentiable function whose gradient is :func:`value_and_grad`'s
     sanitised one (for optimisers that differentiate a value function, e.g. L-BFGS)."""
-    return value_and_grad(z, problem)[0]
+    return value_and_grad(z, problem, tables)[0]
 
 
-def _loss_fwd(z, problem):
-    value, grad, _ = value_and_grad(z, problem)
-    return value, (grad, problem)
+def _loss_fwd(z, problem, tables):
+    value, grad, _ = value_and_grad(z, problem, tables)
+    return value, (grad, problem, tables)
 
 
 def _loss_bwd(res, ct):
-    grad, problem = res
+    grad, problem, tables = res
     return (jax.tree_util.tree_map(lambda g: ct * g, grad),
-            jax.tree_util.tree_map(jnp.zeros_like, problem))
+            jax.tree_util.tree_map(jnp.zeros_like, problem),
+            jax.tree_util.tree_map(jnp.zeros_like, tables))
 
 
 loss.defvjp(_loss_fwd, _loss_bwd)
 
 
 @filter_jit
-def _update(optimizer, grad, state, z, value, problem, shrink):
+def _update(optimizer, grad, state, z, value, problem, shrink, tables=None):
     updates, state = optimizer.update(grad, state, z, value=value, grad=grad,
-                                      value_fn=lambda x: loss(x, problem))
+                                      value_fn=lambda x: loss(x, problem, tables))
     updates = jax.tree_util.tree_map(lambda u: shrink * u, updates)
     return optax.apply_updates(z, updates), state
 
@@ -357,11 +372,12 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                               K_scale=gain_scale(K_lqr, scaling), bounds=bounds, u_max=u_max,
                               tau=tau, template=template)
     t_start = time.perf_counter()
-    value, grad, sc = value_and_grad(z, problem)
+    tab = tables(z, problem)  # once per run: the speeds, track and reading fields stay put
+    value, grad, sc = value_and_grad(z, problem, tab)
     if normalize:
         problem = eqx.tree_at(lambda p: p.objective, problem, problem.objective.normalized_from(
             sc.rollout, float(vehicle.F_p)))
-        value, grad, sc = value_and_grad(z, problem)
+        value, grad, sc = value_and_grad(z, problem, tab)
     objective = problem.objective
     if not bool(np.all(np.asarray(sc.rollout.ok))):
         raise ValueError("the starting design fails at speeds "
@@ -391,9 +407,9 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
         if not all_ok and on_failure == "revert":
             z, shrink = best[1], shrink / 2
             state = optimizer.init(z)
-            value, grad, sc = value_and_grad(z, problem)
-        z, state = _update(optimizer, grad, state, z, value, problem, jnp.asarray(shrink))
-        value, grad, sc = value_and_grad(z, problem)
+            value, grad, sc = value_and_grad(z, problem, tab)
+        z, state = _update(optimizer, grad, state, z, value, problem, jnp.asarray(shrink), tab)
+        value, grad, sc = value_and_grad(z, problem, tab)
         ls = optax.tree_utils.tree_get(state, "num_linesearch_steps")  # L-BFGS's zoom search
         evaluations += 1 + (0 if ls is None else int(ls))
     _, z_best, sc_best = best

@@ -122,6 +122,7 @@ class Result(NamedTuple):
     ok: Any  # finite states and the propagator computed to full accuracy
     error_estimate: Any  # [N] guide-spring force error estimate, max over the run
     nonlinear_steps: Any  # steps taken outside the linear regime (contact, stop, saturation)
+    linear_part: Any  # (n, n) A: the closed loop linearised at rest on straight level track
 
 
 def _unclipped_command(m, y, inputs):
@@ -222,11 +223,26 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     h = t1 / n_int
     dtype = jnp.result_type(float)
 
-    def at_rest(y):  # the right-hand side and the spring forces on straight level track
-        f, L, _ = _evaluate(zero_sample(dtype), y, m, linear=True)
+    # One vmapped jvp of the all-in-contact right-hand side at y = 0 gives everything the
+    # forcing stage reads of the model (one copy of the loads in the program, not one for the
+    # Jacobian and one for the forcing): rows 0..n-1 are the state directions at rest on
+    # straight level track (the linear part A and the spring forces per state C_F); then the
+    # forcing g at the grid, and g with its station derivative on both sides of every break.
+    def rhs(sample, y):  # right-hand side and guide-spring forces
+        f, L, _ = _evaluate(sample, y, m, linear=True)
         return f, L.spring_force
 
-    A, C_F = jax.jacfwd(at_rest)(jnp.zeros(n, dtype))  # C_F: spring forces per state
+    n_g, n_b = table.grid.s.shape[0], table.breaks.shape[0]
+    cat = lambda *ts: jax.tree.map(lambda *q: jnp.concatenate(q), *ts)
+    rest = jax.tree.map(lambda q: jnp.broadcast_to(q, (n,) + q.shape), zero_sample(dtype))
+    zeros = jax.tree.map(jnp.zeros_like, table.grid)
+    samples = cat(rest, table.grid, table.left, table.right)
+    d_samples = cat(jax.tree.map(jnp.zeros_like, rest), zeros, table.left_ds, table.right_ds)
+    dy = jnp.concatenate([jnp.eye(n, dtype=dtype), jnp.zeros((n_g + 2 * n_b, n), dtype)])
+    (val, _), (der, d_spring) = jax.vmap(lambda s, ds, v: jax.jvp(
+        rhs, (s, jnp.zeros(n, dtype)), (ds, v)))(samples, d_samples, dy)
+    A, C_F = der[:n].T, d_spring[:n].reshape(n, -1).T  # C_F: spring forces per state
+    val, der = val[n:], der[n:] * m.speed  # d g / dt = v d g / ds along the track
     phis, rungs, ok_phi = phi_functions(h * A, 4, max_squarings, ladder=LADDER)
     E = phis[0]
     M1, M2 = h * phis[1], h * phis[2]
@@ -234,20 +250,8 @@ def forcing(m, t1, n_save: int, substeps: int, table: Table, max_squarings: int 
     W = [sum(_LAGRANGE[k, j] * mono[k] for k in range(4)) for j in range(4)]
     W_err = sum(_CUBIC_TERM[k] * mono[k] for k in range(4)) / 6.0
 
-    # Forcing at the grid (k = -1 .. N + 1) and at the breaks.
-    def g_of(sample):  # forcing of the all-in-contact model (a tire may be off at y = 0)
-        return _evaluate(sample, jnp.zeros(n, dtype), m, linear=True)[0]
-
-    def dg_of(sample, tangent):  # g, and d g / dt = v d g / ds along the track
-        g, dg = jax.jvp(g_of, (sample,), (tangent,))
-        return g, dg * m.speed
-
-    # One vmapped evaluation: g at the grid, g and dg/dt on both sides of every break.
-    n_g, n_b = table.grid.s.shape[0], table.breaks.shape[0]
-    cat = lambda *ts: jax.tree.map(lambda *q: jnp.concatenate(q), *ts)
-    zeros = jax.tree.map(jnp.zeros_like, table.grid)
-    val, der = jax.vmap(dg_of)(cat(table.grid, table.left, table.right),
-                               cat(zeros, table.left_ds, table.right_ds))
+    # Forcing at the grid (k = -1 .. N + 1) and at the breaks (of the all-in-contact model: a
+    # tire may be off at y = 0).
     G = val[:n_g]  # (N + 3, n)
     J = val[n_g + n_b:] - val[n_g:n_g + n_b]  # (B, n)
     D = der[n_g + n_b:] - der[n_g:n_g + n_b]
@@ -312,9 +316,9 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
     grid = jax.tree.map(lambda q: q[1:], table.grid)  # samples at t_0 .. t_N
     g_grid = G[1:]
 
-    def step(carry, xs):
+    def step(carry, xs, count=True):
         y, N_prev, e, est, nl, first = carry
-        F_n, dF_n, sample, g_n = xs
+        F_n, dF_n, sample, g_n = xs[:4]
         f, L, acc = _evaluate(sample, y, m)
         N_n = f - A @ y - g_n
         N_prev = jnp.where(first, N_n, N_prev)
@@ -322,7 +326,9 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
         y_new = E @ y + F_n + M1 @ N_n + dN
         e_new = E @ e + dF_n + dN
         est = jnp.maximum(est, jnp.max(jnp.abs(C_F @ e)))
-        nl = nl + (~_linear_regime(L, y, m)).astype(int)
+        if len(xs) > 4:  # the flag of a step that counts (not the end point's evaluation)
+            count = xs[4]
+        nl = nl + (count & ~_linear_regime(L, y, m)).astype(int)
         return (y_new, N_n, e_new, est, nl, jnp.zeros((), bool)), (observe(L, acc, y), y)
 
     def interval(carry, xs):  # one save interval; its first sub-step's evaluation is saved
@@ -331,16 +337,28 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
 
     zero = jnp.zeros(n, dtype)
     carry0 = (y0, zero, zero, jnp.zeros((), dtype), jnp.zeros((), int), jnp.ones((), bool))
-    shape = (n_save - 1, substeps)
-    xs = (F.reshape(shape + F.shape[1:]), dF.reshape(shape + dF.shape[1:]),
-          jax.tree.map(lambda q: q[:n_int].reshape(shape + q.shape[1:]), grid),
-          g_grid[:n_int].reshape(shape + (n,)))
-    carry, (outs, ys) = jax.lax.scan(interval, carry0, xs)
-    y_end, _, e_end, est, nl = carry[:5]
-    _, L_end, a_end = _evaluate(jax.tree.map(lambda q: q[n_int], grid), y_end, m)
-    est = jnp.maximum(est, jnp.max(jnp.abs(C_F @ e_end)))
-    out_end = observe(L_end, a_end, y_end)
-    observed = jax.tree.map(lambda o, last: jnp.concatenate([o, last[None]]), outs, out_end)
-    ys = jnp.concatenate([ys, y_end[None]])
+    if substeps == 1:
+        # One loop of N + 1 steps, not a loop of one-step loops: its last step evaluates the
+        # end point (its state update is discarded), so the program holds one copy of the
+        # loads evaluation instead of a second one after the loop (smaller, faster to compile).
+        pad = lambda q: jnp.concatenate([q, jnp.zeros((1,) + q.shape[1:], q.dtype)])
+        counts = jnp.arange(n_int + 1) < n_int
+        xs = (pad(F), pad(dF), jax.tree.map(lambda q: q[:n_int + 1], grid),
+              g_grid[:n_int + 1], counts)
+        carry, (observed, ys) = jax.lax.scan(step, carry0, xs)
+        est = carry[3]
+    else:
+        shape = (n_save - 1, substeps)
+        xs = (F.reshape(shape + F.shape[1:]), dF.reshape(shape + dF.shape[1:]),
+              jax.tree.map(lambda q: q[:n_int].reshape(shape + q.shape[1:]), grid),
+              g_grid[:n_int].reshape(shape + (n,)))
+        carry, (outs, ys) = jax.lax.scan(interval, carry0, xs)
+        y_end, _, e_end, est = carry[:4]
+        _, L_end, a_end = _evaluate(jax.tree.map(lambda q: q[n_int], grid), y_end, m)
+        est = jnp.maximum(est, jnp.max(jnp.abs(C_F @ e_end)))
+        out_end = observe(L_end, a_end, y_end)
+        observed = jax.tree.map(lambda o, last: jnp.concatenate([o, last[None]]), outs, out_end)
+        ys = jnp.concatenate([ys, y_end[None]])
+    nl = carry[4]
     ok = fc.ok & jnp.all(jnp.isfinite(ys)) & jnp.isfinite(est)
-    return Result(ys, observed, ok, est, nl)
+    return Result(ys, observed, ok, est, nl, A)

@@ -169,6 +169,10 @@ class Rollout(eqx.Module):
         nonlinear_steps: exponential integrator: steps taken with a tire out of contact, a
             spring on its stop or an actuator saturated (0 for the adaptive solvers).
         result: diffrax's result code for the adaptive solvers (0: success), else 0.
+        linear_part: exponential integrator: the linear part ``A`` it took exactly, (n_states,
+            n_states): the model with its controller linearised at rest on straight level
+            track with every guiding tire in contact (the closed-loop matrix; its eigenvalues
+            are the closed loop's at ``model.speed``); ``None`` for the adaptive solvers.
     """
 
     ts: Any
@@ -179,6 +183,7 @@ class Rollout(eqx.Module):
     error_estimate: Any
     nonlinear_steps: Any
     result: Any
+    linear_part: Any = None
 
 
 def default_observe(L, a, y):
@@ -244,7 +249,7 @@ def rollout(model: Model, t1, n_save: int, settings: SolverSettings | None = Non
                               settings.max_squarings)
     ts = jnp.linspace(0.0, 1.0, n_save) * t1
     return Rollout(ts, r.ys, r.observed, r.ok, jnp.asarray((n_save - 1) * sub),
-                   r.error_estimate, r.nonlinear_steps, jnp.zeros((), int))
+                   r.error_estimate, r.nonlinear_steps, jnp.zeros((), int), r.linear_part)
 
 
 def _adaptive(model, t1, n_save, settings, observe, y0):
