@@ -4,7 +4,8 @@
 
 The tuning objective's reverse-mode value and gradient (``tuning.optimize.value_and_grad``) on
 the 80 m tuning track at 20 m/s, 201 samples, guide-force peak and yaw-rate RMS, varying the
-LQR gain and K_g (the case of benchmarks/compile_options.py). Times ``jax.jit(...).trace``,
+LQR gain and K_g (the case of benchmarks/compile_options.py), with the track tables made
+once outside, as ``tuning.tune`` does (``tuning.optimize.tables``). Times ``jax.jit(...).trace``,
 ``.lower()`` and ``.compile()`` separately, the compilation once with jaxtrack's CPU options
 (jaxtrack.numerics.xla.CPU_OPTIONS) and once with XLA's defaults, from the same lowering, and
 checks that both executables give the same objective. Prints the figures; writes nothing.
@@ -18,6 +19,12 @@ from pathlib import Path
 
 _HERE = Path(__file__).resolve().parent
 sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != _HERE]  # `tuning` package
+
+
+def _timed(f) -> float:
+    t = time.perf_counter()
+    f()
+    return time.perf_counter() - t
 
 
 def main() -> None:
@@ -36,11 +43,14 @@ def main() -> None:
                                   short_track(), (20.0,), n_save=201, u_limit=1500.0)
     K0 = np.asarray(jt.lqr_controller(veh, 20.0).K)
     problem, z = tu.make_problem(obj, veh, vary=("K", "K_g"), K0=K0)
-    dyn, static = eqx.partition((z, problem), eqx.is_array)
+    t = time.perf_counter()
+    tables = jax.block_until_ready(tu.tables(z, problem))  # once per run, as tuning.tune does
+    print(f"track tables (once per tuning run), first call {time.perf_counter() - t:.2f} s")
+    dyn, static = eqx.partition((z, problem, tables), eqx.is_array)
 
     def value_and_grad(dyn):
-        z, p = eqx.combine(dyn, static)
-        return tu.value_and_grad.__wrapped__(z, p)  # the function under jaxtrack's own jit
+        z, p, tab = eqx.combine(dyn, static)
+        return tu.value_and_grad.__wrapped__(z, p, tab)  # the function under jaxtrack's own jit
 
     t0 = time.perf_counter()
     traced = jax.jit(value_and_grad).trace(dyn)
@@ -55,6 +65,8 @@ def main() -> None:
         compiled = lowered.compile(compiler_options=opts)
         print(f"compile, {name}: {time.perf_counter() - t:.2f} s")
         values[name] = float(compiled(dyn)[0])
+        best = min(_timed(lambda: jax.block_until_ready(compiled(dyn))) for _ in range(5))
+        print(f"  warm call {1e3 * best:.1f} ms (fastest of 5)")
     print("objective:", values)
     a, b = values.values()
     if abs(a - b) > 1e-9 * abs(b):

@@ -28,6 +28,7 @@ import jaxtrack as jt
 import tuning
 from jaxtrack import cli
 from tuning import identify
+from tuning import metrics as mt
 from tuning import objectives as ob
 from tuning import optimize as tu
 from tuning.fields import values_of
@@ -222,7 +223,7 @@ def grad_problem(request, lqr_gain):
 
 def _gradient_directions(grad_problem):
     problem, z = grad_problem
-    value, grad, sc = tu.value_and_grad(z, problem)
+    value, grad, sc = tu.value_and_grad(z, problem, tu.tables(z, problem))  # as tune() does
     assert bool(np.all(sc.rollout.ok))
     assert float(sc.penalty_actuator.max()) > 0  # the actuator penalty is active
     dK = np.random.default_rng(0).normal(size=(4, 4))
@@ -241,6 +242,11 @@ def test_gradients_match_central_differences(grad_problem):
     """Reverse mode (vmapped over speeds, mean over them, every kind of term and an active
     penalty) against central differences, along a random gain direction and along K_g."""
     problem, z, value, grad, dirs, rev, e_Kg = _gradient_directions(grad_problem)
+    # the tables made once outside (tune's path) and inside the gradient's program agree
+    v_in, g_in, _ = tu.value_and_grad(z, problem)
+    assert float(v_in) == pytest.approx(float(value), rel=1e-12)
+    for a, b in zip(jax.tree.leaves(grad), jax.tree.leaves(g_in), strict=True):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-300)
     h = 1e-4
     for name, dz in dirs.items():
         fd = float(tu.value_and_grad(_shift(z, dz, h), problem)[0]
@@ -685,3 +691,33 @@ def test_lbfgs_and_full_state_feedback_tune():
     assert np.shape(res.design.K) == (4, 20)
     assert res.final["objective"] < res.initial["objective"] and res.final["stable"]
     assert res.design.value("K_g") != float(VEH.K_g)
+
+
+def test_the_integrators_linear_part_is_the_closed_loop_linearisation(lqr_gain):
+    """The closed-loop abscissa the tuning objective penalises comes from the linear part the
+    exponential integrator takes exactly (jaxtrack.Rollout.linear_part): it equals the
+    independent closed-loop matrix (jaxtrack.linearize's A - B K; with the actuator lag the
+    24-state block model; for an observer-based controller jaxtrack.observer_closed_loop), for
+    each kind of controller, and a changed gain moves it."""
+    from jaxtrack.numerics import exponential
+    from jaxtrack.numerics.rollout import table_for
+
+    track = short_track()
+    speed, n_save = 16.0, 5
+    t1 = float(track.length) / speed
+    table = eqx.filter_jit(lambda: table_for(jt.Model(VEH, track, jnp.asarray(speed),
+                                                      jnp.zeros(()), None), t1, n_save, 1))()
+    part = eqx.filter_jit(lambda ctrl: exponential.forcing(
+        jt.Model(VEH, track, jnp.asarray(speed), jnp.zeros(()), ctrl), t1, n_save, 1,
+        table).A)
+    lqg = jt.lqg_controller(VEH, speed)
+    for ctrl in (jt.Controller(lqr_gain), jt.Controller(0.5 * lqr_gain),
+                 jt.Controller(lqr_gain, tau=0.02, lag=True), lqg):
+        A = np.asarray(part(ctrl))
+        ref = np.asarray(mt.closed_loop_matrix(VEH, ctrl, speed))
+        assert A.shape == ref.shape
+        np.testing.assert_allclose(A, ref, rtol=1e-9, atol=1e-9 * np.abs(ref).max())
+        alpha = float(mt.closed_loop_abscissa(VEH, ctrl, speed))
+        assert float(np.linalg.eigvals(A).real.max()) == pytest.approx(alpha, rel=1e-9)
+    assert not np.allclose(np.asarray(part(jt.Controller(lqr_gain))),
+                           np.asarray(part(jt.Controller(0.5 * lqr_gain))))
