@@ -5,7 +5,7 @@
 The tuning objective's reverse-mode value and gradient (``tuning.optimize.value_and_grad``) on
 the 80 m tuning track at 20 m/s, 201 samples, guide-force peak and yaw-rate RMS, varying the
 LQR gain and K_g (the case of benchmarks/compile_options.py), with the track tables made
-once outside, as ``tuning.tune`` does (``tuning.optimize.tables``). Times ``jax.jit(...).trace``,
+once outside, as ``tuning.tune`` does (``tuning.optimize.track_tables``). Times ``jax.jit(...).trace``,
 ``.lower()`` and ``.compile()`` separately, the compilation once with jaxtrack's CPU options
 (jaxtrack.numerics.xla.CPU_OPTIONS) and once with XLA's defaults, from the same lowering, and
 checks that both executables give the same objective. Prints the figures; writes nothing.
@@ -44,13 +44,13 @@ def main() -> None:
     K0 = np.asarray(jt.lqr_controller(veh, 20.0).K)
     problem, z = tu.make_problem(obj, veh, vary=("K", "K_g"), K0=K0)
     t = time.perf_counter()
-    tables = jax.block_until_ready(tu.tables(z, problem))  # once per run, as tuning.tune does
+    tables = jax.block_until_ready(tu.track_tables(z, problem))  # once per run, as tuning.tune does
     print(f"track tables (once per tuning run), first call {time.perf_counter() - t:.2f} s")
     dyn, static = eqx.partition((z, problem, tables), eqx.is_array)
 
     def value_and_grad(dyn):
         z, p, tab = eqx.combine(dyn, static)
-        return tu.value_and_grad.__wrapped__(z, p, tab)  # the function under jaxtrack's own jit
+        return tu._value_and_grad.__wrapped__(z, p, tab)  # the function under jaxtrack's jit
 
     t0 = time.perf_counter()
     traced = jax.jit(value_and_grad).trace(dyn)

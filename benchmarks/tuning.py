@@ -11,6 +11,9 @@ objective's rollouts at ``tuning.TUNING_SETTINGS``: jaxtrack's exponential integ
 * ``single``: one speed (20 m/s);
 * ``speed_set``: the five speeds 12, 14, 16, 18, 20 m/s, vmapped in one call.
 
+The track tables (``tuning.optimize.track_tables``) are made once and passed to every program,
+as ``tuning.tune`` does over a run.
+
 For each:
 
 * ``forward``: the objective value alone (``tuning.optimize.objective_value``);
@@ -95,11 +98,14 @@ def bench_case(speeds, repeats: int, n_save: int) -> dict:
     # the tangent: every gain entry and K_g (the fields' order of tuning.fields.tunable_fields)
     phys = jnp.zeros_like(z["phys"]).at[tuning.fields.tunable_fields().index("K_g")].set(1.0)
     dz = dict(K=jnp.ones((4, 4)) / 4.0, phys=phys)
-    value = lambda x: tu.objective_value(x, problem)
-    fns = {"forward": (jax.jit(value), (z,)),
-           "gradient": (jax.jit(lambda x: tu.value_and_grad(x, problem)), (z,)),
-           "jvp": (jax.jit(lambda x, d: jax.jvp(value, (x,), (d,))), (z, dz)),
-           "gradient_forward_mode": (jax.jit(jax.jacfwd(value)), (z,))}
+    # the track tables once, as tuning.tune makes them: an argument of every program
+    tab = jax.block_until_ready(tu.track_tables(z, problem))
+    value = lambda x, t: tu.objective_value(x, problem, tables=t)
+    fns = {"forward": (jax.jit(value), (z, tab)),
+           "gradient": (jax.jit(lambda x, t: tu.value_and_grad(x, problem, t)), (z, tab)),
+           "jvp": (jax.jit(lambda x, d, t: jax.jvp(lambda y: value(y, t), (x,), (d,))),
+                   (z, dz, tab)),
+           "gradient_forward_mode": (jax.jit(jax.jacfwd(value)), (z, tab))}
     out: dict = {"speeds_m_s": list(speeds), "substeps": obj.settings.substeps}
     results = {}
     for name in CASES:

@@ -142,6 +142,9 @@ def test_metrics_are_the_trajectory_columns(lqr_gain):
                                                                   "rear_inner", "rear_outer")])
         power = x**2 @ np.array([1.0, 4.0, 5.0, 1.0]) + 1e-10 * (u**2).sum(axis=1)
         assert m["lqr_cost"] == pytest.approx(np.trapezoid(power, dx=dt), rel=5e-5)
+        # the abscissa (from the integrator's linear part) is the linearisation's A - B K
+        alpha = np.linalg.eigvals(np.asarray(mt.closed_loop_matrix(VEH, ctrl, v))).real.max()
+        assert float(sc.abscissa[i]) == pytest.approx(alpha, rel=1e-9)
         # soft maxima bound the exact peaks from above by at most T log(2n)
         for name in ob.PEAKS:
             j = ob.INDEX[name]
@@ -223,7 +226,7 @@ def grad_problem(request, lqr_gain):
 
 def _gradient_directions(grad_problem):
     problem, z = grad_problem
-    value, grad, sc = tu.value_and_grad(z, problem, tu.tables(z, problem))  # as tune() does
+    value, grad, sc = tu.value_and_grad(z, problem)
     assert bool(np.all(sc.rollout.ok))
     assert float(sc.penalty_actuator.max()) > 0  # the actuator penalty is active
     dK = np.random.default_rng(0).normal(size=(4, 4))
@@ -242,11 +245,6 @@ def test_gradients_match_central_differences(grad_problem):
     """Reverse mode (vmapped over speeds, mean over them, every kind of term and an active
     penalty) against central differences, along a random gain direction and along K_g."""
     problem, z, value, grad, dirs, rev, e_Kg = _gradient_directions(grad_problem)
-    # the tables made once outside (tune's path) and inside the gradient's program agree
-    v_in, g_in, _ = tu.value_and_grad(z, problem)
-    assert float(v_in) == pytest.approx(float(value), rel=1e-12)
-    for a, b in zip(jax.tree.leaves(grad), jax.tree.leaves(g_in), strict=True):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10, atol=1e-300)
     h = 1e-4
     for name, dz in dirs.items():
         fd = float(tu.value_and_grad(_shift(z, dz, h), problem)[0]
@@ -693,6 +691,8 @@ def test_lbfgs_and_full_state_feedback_tune():
     assert res.design.value("K_g") != float(VEH.K_g)
 
 
+@pytest.mark.slow  # four forcing-stage programs (the observer's 40 states): 10 s; the default
+# run checks the plain controller's abscissa in test_metrics_are_the_trajectory_columns
 def test_the_integrators_linear_part_is_the_closed_loop_linearisation(lqr_gain):
     """The closed-loop abscissa the tuning objective penalises comes from the linear part the
     exponential integrator takes exactly (jaxtrack.Rollout.linear_part): it equals the

@@ -95,26 +95,33 @@ def _tables(z, problem: Problem):
 
 
 @filter_jit
-def tables(z, problem: Problem):
-    """The track tables of ``problem``'s speeds, once per tuning run (they follow neither the
-    gain nor any varied field unless the field map ``moves_readings``: then ``None``).
-
-    Passed to :func:`value_and_grad`, they keep the track's evaluation out of the gradient's
-    program: its tracing and XLA compilation shrink (docs/sweeps.md, "Compile options")."""
+def track_tables(z, problem: Problem):
+    """The track tables of ``problem``'s speeds (``None`` when the field map
+    ``moves_readings``: each rollout then tabulates inside the gradient). They depend on the
+    speeds, the track and the reading fields only, so one serves a whole tuning run."""
     return _tables(z, problem)
 
 
-@filter_jit
 def value_and_grad(z, problem: Problem, tables=None):
     """Objective, sanitised gradient and per-speed :class:`SpeedCost` at ``z``.
 
     One vmapped ``value_and_grad`` over the speeds; each speed's gradient is kept only if its
     rollout succeeded and the gradient is finite (else zero, with cost ``FAIL_COST``), then
     combined by the chain rule of the aggregation (mean weights or soft-max weights).
-    ``tables``: :func:`tables` of ``(z, problem)`` (made here when ``None``); they depend on
-    the problem's speeds, track and reading fields only, so one serves a whole tuning run.
+
+    ``tables``: :func:`track_tables` of ``(z, problem)``, made here (a program of its own) when
+    ``None``; pass them to reuse them over a run (:func:`tune` does). The track's evaluation
+    thus stays out of the gradient's program, whose tracing and XLA compilation it lengthened
+    by a third (benchmarks/gradient_compile.py; docs/sweeps.md, "Compile options").
     """
-    if tables is None:
+    if tables is None and not problem.param.fields.moves_readings:
+        tables = track_tables(z, problem)
+    return _value_and_grad(z, problem, tables)
+
+
+@filter_jit
+def _value_and_grad(z, problem: Problem, tables):
+    if tables is None:  # the field map moves the stations read: tabulate inside
         tables = _tables(z, problem)
     (c, sc), g = jax.vmap(jax.value_and_grad(_member, has_aux=True),
                           in_axes=(None, 0, 0, None))(
@@ -131,19 +138,22 @@ def value_and_grad(z, problem: Problem, tables=None):
     return value, grad, sc
 
 
-def objective_value(z, problem: Problem, adjoint=None):
+def objective_value(z, problem: Problem, adjoint=None, tables=None):
     """The plain (unsanitised) objective at ``z``, for ``jax.grad`` and ``jax.jvp``.
 
     With the exponential integrator (the default) both modes work as they are. With adaptive
     settings the objective's ``SolverSettings.adjoint`` decides (reverse mode by default);
     ``adjoint="forward"`` overrides it for ``jax.jvp`` (``"recursive"``, ``"direct"``: reverse).
+    ``tables``: :func:`track_tables` of ``(z, problem)`` (default: made here).
     """
     def member(v, table):
         d = problem.param.decode(z)
         return speed_cost(problem.objective, d.vehicle(problem.vehicle),
                           d.controller(problem.template), v, adjoint, table).cost
 
-    costs = jax.vmap(member)(problem.objective.speeds, _tables(z, problem))
+    if tables is None:
+        tables = _tables(z, problem)
+    costs = jax.vmap(member)(problem.objective.speeds, tables)
     return aggregate_costs(problem.objective, costs)[0]
 
 
@@ -372,7 +382,7 @@ def tune(objective: Objective, *, vary=("K",), vehicle=None, K0="lqr", feedback:
                               K_scale=gain_scale(K_lqr, scaling), bounds=bounds, u_max=u_max,
                               tau=tau, template=template)
     t_start = time.perf_counter()
-    tab = tables(z, problem)  # once per run: the speeds, track and reading fields stay put
+    tab = track_tables(z, problem)  # once per run: the speeds, track and reading fields stay put
     value, grad, sc = value_and_grad(z, problem, tab)
     if normalize:
         problem = eqx.tree_at(lambda p: p.objective, problem, problem.objective.normalized_from(
