@@ -23,7 +23,9 @@ For each:
 * ``gradient_forward_mode``: the whole gradient in forward mode (``jax.jacfwd`` of the
   objective value: one tangent per parameter, masked ones included).
 
-Measured: compile time (``jit(...).lower(z).compile()``); run time as the minimum of the repeats
+Measured: compile time (``jit(...).lower(z).compile(...)`` with jaxtrack's XLA options,
+``jaxtrack.numerics.xla.compiler_options``, as its own programs compile); run time as the
+minimum of the repeats
 after one warm-up call (the machine is shared with other runs, so the minimum is the least
 disturbed; the median is recorded too); XLA's compiled
 ``memory_analysis()`` (temporary, output and argument bytes); and the growth of the process's
@@ -58,6 +60,7 @@ import numpy as np  # noqa: E402
 import jaxtrack as jt  # noqa: E402
 import tuning  # noqa: E402
 from jaxtrack.cli.tune import short_track  # noqa: E402
+from jaxtrack.numerics import xla  # noqa: E402
 from tuning import optimize as tu  # noqa: E402
 
 OUT = Path(__file__).with_name("results") / "tuning.json"
@@ -112,7 +115,7 @@ def bench_case(speeds, repeats: int, n_save: int) -> dict:
         fn, args = fns[name]
         rss0 = _maxrss_mib()
         t0 = time.perf_counter()
-        compiled = fn.lower(*args).compile()
+        compiled = fn.lower(*args).compile(compiler_options=xla.compiler_options() or None)
         compile_s = time.perf_counter() - t0
         best, runs = _time(compiled, args, repeats)
         results[name] = compiled(*args)
