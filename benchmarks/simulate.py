@@ -13,7 +13,7 @@ the track, 1201 samples at 10 ms, default SolverSettings, passive):
 * ``rollout_gradient``: ``jax.grad`` (reverse mode) of a smooth rollout objective (the mean
   squared deviation of the four guide-spring forces from the preload) with respect to the gain
   and K_g of the LQR-controlled vehicle, at the accepted substeps:
-  compile (``lower`` + ``compile``) and run time, and the forward (same function without
+  compile (``lower`` + ``compile``, with jaxtrack's XLA options as its own programs) and run time, and the forward (same function without
   ``grad``) for the ratio.
 
 Writes benchmarks/results/simulate.json (temporary file, then ``os.replace``).
@@ -38,6 +38,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 
 import jaxtrack as jt  # noqa: E402
+from jaxtrack.numerics import xla  # noqa: E402
 
 OUT = _HERE / "results" / "simulate.json"
 SPEED = 20.0
@@ -82,7 +83,7 @@ def main(argv=None) -> int:
     model = jt.Model(vehicle, track, jnp.asarray(SPEED), jnp.asarray(0.0))
     ro = jax.jit(lambda m: jt.rollout(m, t1, n_save, settings).ys)
     t0 = time.perf_counter()
-    exe = ro.lower(model).compile()
+    exe = ro.lower(model).compile(compiler_options=xla.compiler_options() or None)
     c = time.perf_counter() - t0
     best, runs = _timed(lambda: exe(model), repeats)
     out["accepted_rollout"] = dict(substeps=sub, compile_s=c, run_min_s=best, runs_s=runs)
@@ -100,7 +101,7 @@ def main(argv=None) -> int:
     grad = {}
     for name, fn in (("forward", objective), ("reverse", jax.grad(objective))):
         t0 = time.perf_counter()
-        exe = jax.jit(fn).lower(p0).compile()
+        exe = jax.jit(fn).lower(p0).compile(compiler_options=xla.compiler_options() or None)
         c = time.perf_counter() - t0
         best, runs = _timed(lambda exe=exe: exe(p0), repeats)
         grad[name] = dict(compile_s=c, run_min_s=best, runs_s=runs)
