@@ -5,8 +5,8 @@
 The tuning objective's reverse-mode value and gradient (``tuning.optimize.value_and_grad``) on
 the 80 m tuning track at 20 m/s, 201 samples, guide-force peak and yaw-rate RMS, varying the
 LQR gain and K_g (the case of benchmarks/compile_options.py), with the track tables made
-once outside, as ``tuning.tune`` does (``tuning.optimize.track_tables``). Times ``jax.jit(...).trace``,
-``.lower()`` and ``.compile()`` separately, the compilation once with jaxtrack's CPU options
+once outside, as ``tuning.tune`` does (``tuning.optimize.track_tables``). Times
+``jax.jit(...).trace``, ``.lower()`` and ``.compile()`` separately, the compilation once with jaxtrack's CPU options
 (jaxtrack.numerics.xla.CPU_OPTIONS) and once with XLA's defaults, from the same lowering, and
 checks that both executables give the same objective. Prints the figures; writes nothing.
 """
@@ -65,7 +65,8 @@ def main() -> None:
         compiled = lowered.compile(compiler_options=opts)
         print(f"compile, {name}: {time.perf_counter() - t:.2f} s")
         values[name] = float(compiled(dyn)[0])
-        best = min(_timed(lambda: jax.block_until_ready(compiled(dyn))) for _ in range(5))
+        run = lambda c=compiled: jax.block_until_ready(c(dyn))
+        best = min(_timed(run) for _ in range(5))
         print(f"  warm call {1e3 * best:.1f} ms (fastest of 5)")
     print("objective:", values)
     a, b = values.values()

@@ -13,8 +13,8 @@ the track, 1201 samples at 10 ms, default SolverSettings, passive):
 * ``rollout_gradient``: ``jax.grad`` (reverse mode) of a smooth rollout objective (the mean
   squared deviation of the four guide-spring forces from the preload) with respect to the gain
   and K_g of the LQR-controlled vehicle, at the accepted substeps:
-  compile (``lower`` + ``compile``, with jaxtrack's XLA options as its own programs) and run time, and the forward (same function without
-  ``grad``) for the ratio.
+  compile (``lower`` + ``compile``, with jaxtrack's XLA options as its own programs) and run
+  time, and the forward (same function without ``grad``) for the ratio.
 
 Writes benchmarks/results/simulate.json (temporary file, then ``os.replace``).
 """
