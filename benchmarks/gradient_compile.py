@@ -7,8 +7,9 @@ the 80 m tuning track at 20 m/s, 201 samples, guide-force peak and yaw-rate RMS,
 LQR gain and K_g (the case of benchmarks/compile_options.py), with the track tables made
 once outside, as ``tuning.tune`` does (``tuning.optimize.track_tables``). Times
 ``jax.jit(...).trace``, ``.lower()`` and ``.compile()`` separately, the compilation once with
-jaxtrack's CPU options (jaxtrack.numerics.xla.CPU_OPTIONS) and once with XLA's defaults, from the same lowering, and
-checks that both executables give the same objective. Prints the figures; writes nothing.
+jaxtrack's CPU options (jaxtrack.numerics.xla.CPU_OPTIONS) and once with XLA's defaults, from
+the same lowering, and checks that both executables give the same objective. Prints the
+figures; writes nothing.
 """
 
 from __future__ import annotations
