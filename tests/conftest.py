@@ -15,11 +15,12 @@ if "XLA_FLAGS" not in os.environ and os.environ.get("JAXTRACK_TEST_XLA_OPTIMIZE"
     os.environ["XLA_FLAGS"] = ("--xla_backend_optimization_level=0 "
                                "--xla_cpu_use_fusion_emitters=false")
 
-import jax  # noqa: E402
-import pytest
+import pytest  # noqa: E402
 
-# float64 for every test, whatever the import order (jaxtrack also enables it on first use).
-jax.config.update("jax_enable_x64", True)
+# JAX itself is imported in pytest_configure, by the processes that run tests: not by
+# pytest-xdist's controller, which only schedules them (its import was ~2 s of the default
+# run's serial start). Nothing imports JAX before that hook: the test modules are imported at
+# collection, after it.
 # The command line's persistent compilation cache stays off in the tests (and in the commands
 # they start): nothing is written to the user's cache directory (tests/test_cache.py turns it
 # on in a temporary one).
@@ -45,12 +46,19 @@ elif "JAXTRACK_TEST_XLA_CACHE" in os.environ or not os.environ.get("JAX_COMPILAT
     _xla_cache = tempfile.mkdtemp(prefix="jaxtrack-test-xla-")
     atexit.register(shutil.rmtree, _xla_cache, ignore_errors=True)
     os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["JAXTRACK_TEST_XLA_CACHE"] = _xla_cache
-if os.environ.get("JAX_COMPILATION_CACHE_DIR") and \
-        os.environ.get("JAXTRACK_TEST_XLA_CACHE_OFF") != "1":
-    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
-    # a size limit turns on JAX's file lock around every read and write of the cache (the
-    # filelock package): processes sharing it never read a half-written entry
-    jax.config.update("jax_compilation_cache_max_size", 8 * 2**30)
+
+
+def _configure_jax() -> None:
+    import jax
+
+    # float64 for every test, whatever the import order (jaxtrack also enables it on first use)
+    jax.config.update("jax_enable_x64", True)
+    if os.environ.get("JAX_COMPILATION_CACHE_DIR") and \
+            os.environ.get("JAXTRACK_TEST_XLA_CACHE_OFF") != "1":
+        jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+        # a size limit turns on JAX's file lock around every read and write of the cache (the
+        # filelock package): processes sharing it never read a half-written entry
+        jax.config.update("jax_compilation_cache_max_size", 8 * 2**30)
 
 
 # The 60 m test track (10 m straight, 20 m cubic parabola, 30 m of R = 720 m with 90 mm cant)
@@ -157,5 +165,8 @@ def pytest_collection_modifyitems(session, config, items):
 def pytest_configure(config):
     if config.pluginmanager.hasplugin("xdist") and getattr(config.option, "numprocesses", None) \
             and not hasattr(config, "workerinput"):
+        # the xdist controller: it runs no test and needs no JAX
         config.pluginmanager.register(_FileProgress(config), "jaxtrack-file-progress")
+    else:
+        _configure_jax()
 

@@ -1,6 +1,7 @@
 """Issue 12 item 4: the public entry points say what went wrong (TypeError naming the argument
 and the expected type), and a speed beyond the quasi-static contact-loss estimate warns."""
 
+import functools
 import math
 import warnings
 
@@ -12,26 +13,32 @@ from jaxtrack.model.dynamics import contact_loss_speed
 from jaxtrack.studies.simulate import warn_contact_loss
 
 VEH = jt.VehicleParams.paper()
-TRACK = jt.Track.paper()
+
+
+@functools.cache
+def _track():
+    """The paper's track, built at the first test that needs it (not at collection, where
+    every xdist worker would build it)."""
+    return jt.Track.paper()
 
 
 @pytest.mark.parametrize("call, match", [
-    (lambda: jt.simulate(TRACK, VEH, 20.0),
+    (lambda: jt.simulate(_track(), VEH, 20.0),
      r"simulate: vehicle must be a jaxtrack.VehicleParams, got Track .*it looks like the "
      r"track: the order is simulate\(vehicle, track, speed\)"),
     (lambda: jt.simulate(VEH, VEH, 20.0),
      r"simulate: track must be a jaxtrack.Track .*got VehicleParams .*it looks like the vehicle"),
-    (lambda: jt.simulate(VEH, 20.0, TRACK), r"simulate: track must be a jaxtrack.Track"),
-    (lambda: jt.simulate(VEH, TRACK, "20"), r"simulate: speed must be a real number in m/s, "
+    (lambda: jt.simulate(VEH, 20.0, _track()), r"simulate: track must be a jaxtrack.Track"),
+    (lambda: jt.simulate(VEH, _track(), "20"), r"simulate: speed must be a real number in m/s, "
                                             r"got str '20'"),
-    (lambda: jt.simulate(VEH, TRACK, 20.0, controller=np.zeros((4, 4))),
+    (lambda: jt.simulate(VEH, _track(), 20.0, controller=np.zeros((4, 4))),
      r"simulate: controller must be a jaxtrack.Controller, a jaxtrack.ObserverController or None"),
-    (lambda: jt.simulate(VEH, TRACK, 20.0, settings="tsit5"),
+    (lambda: jt.simulate(VEH, _track(), 20.0, settings="tsit5"),
      r"simulate: settings must be a jaxtrack.SolverSettings or None, got str"),
-    (lambda: jt.sweep(TRACK, VEH), r"sweep: vehicle must be a jaxtrack.VehicleParams"),
-    (lambda: jt.sweep(VEH, TRACK, speeds="12:20"), r"sweep: speeds must be a real number or "
+    (lambda: jt.sweep(_track(), VEH), r"sweep: vehicle must be a jaxtrack.VehicleParams"),
+    (lambda: jt.sweep(VEH, _track(), speeds="12:20"), r"sweep: speeds must be a real number or "
                                                    r"a 1-D array of them in m/s, got str"),
-    (lambda: jt.linearize(TRACK, 20.0), r"linearize: vehicle must be a jaxtrack.VehicleParams"),
+    (lambda: jt.linearize(_track(), 20.0), r"linearize: vehicle must be a jaxtrack.VehicleParams"),
     (lambda: jt.linearize(VEH, "20"), r"linearize: speed must be a real number in m/s"),
     (lambda: jt.lqr(jt.body_model(VEH, 20.0), np.eye(4), np.eye(4), np.eye(4)),
      r"lqr: A must be an array .* got StateSpace; for a model use jaxtrack.lqr_gain"),
@@ -78,13 +85,13 @@ def test_contact_loss_speed_is_where_the_inner_units_unload():
 def test_speed_above_the_contact_loss_estimate_warns_and_below_does_not():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        v_loss = warn_contact_loss("simulate", VEH, TRACK, 20.0)  # the paper's case: no warning
+        v_loss = warn_contact_loss("simulate", VEH, _track(), 20.0)  # the paper's case: no warning
     # on the paper track's arc: R = 720 m, the cant 0.090 m over the base 0.090 / sin(3 deg)
     arc = float(contact_loss_speed(VEH, 1 / 720.0, math.radians(3.0)))
     assert v_loss == pytest.approx(arc, rel=1e-3)
     with pytest.warns(UserWarning, match=r"simulate: speed 60 m/s is above .* m/s, the "
                                          r"quasi-static estimate .* \(R = 720 m, cant 3.00 deg"):
-        warn_contact_loss("simulate", VEH, TRACK, 60.0)
+        warn_contact_loss("simulate", VEH, _track(), 60.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        warn_contact_loss("sweep", VEH, TRACK, np.array([12.0, 20.0]))
+        warn_contact_loss("sweep", VEH, _track(), np.array([12.0, 20.0]))

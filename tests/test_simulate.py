@@ -1,5 +1,6 @@
 """Integration: convergence study, independent reference solver, failures, bad input."""
 
+import functools
 import math
 
 import jax
@@ -11,7 +12,15 @@ from scipy.integrate import solve_ivp
 import jaxtrack as jt
 
 VEH = jt.VehicleParams.paper()
-TRACK = jt.Track.paper()
+
+
+@functools.cache
+def _track():
+    """The paper's track, built at the first test that needs it (not at collection, where
+    every xdist worker would build it)."""
+    return jt.Track.paper()
+
+
 V = 20.0
 T1 = 8.0  # straight, the whole transition and 3.5 s of the arc
 # Saved every 10 ms (simulate's default dt_save): the default exponential integrator meets
@@ -21,7 +30,7 @@ N_SAVE = 801
 
 
 def run(settings):
-    model = jt.Model(VEH, TRACK, jnp.asarray(V), jnp.asarray(0.0))
+    model = jt.Model(VEH, _track(), jnp.asarray(V), jnp.asarray(0.0))
     if settings.adaptive:
         sol = jt.rollout(model, jnp.asarray(T1), N_SAVE, settings)
     else:  # the exponential integrator held to its tolerance, as simulate does
@@ -65,7 +74,7 @@ def test_convergence_as_tolerances_tighten(reference):
 @pytest.mark.slow  # see above
 def test_default_solver_agrees_with_scipy_radau():
     """scipy's Radau at rtol 1e-10 on the same vector field agrees to 1e-6 relative."""
-    model = jt.Model(VEH, TRACK, jnp.asarray(V), jnp.asarray(0.0))
+    model = jt.Model(VEH, _track(), jnp.asarray(V), jnp.asarray(0.0))
     f = jax.jit(lambda t, y: jt.vector_field(t, y, model))
     J = jax.jit(jax.jacfwd(lambda t, y: jt.vector_field(t, y, model), argnums=1))
     # compared every 50 ms (161 times), as before the runs saved every 10 ms: between steps
@@ -88,14 +97,14 @@ def test_default_solver_agrees_with_scipy_radau():
 def test_max_steps_failure_names_the_time():
     msg = r"t = .* s \(s = .* m\): The maximum number of solver steps"
     with pytest.raises(jt.SimulationError, match=msg):
-        jt.simulate(VEH, TRACK, V, settings=jt.SolverSettings("tsit5", max_steps=100))
+        jt.simulate(VEH, _track(), V, settings=jt.SolverSettings("tsit5", max_steps=100))
 
 
 def test_non_finite_initial_state_is_an_error():
     y0 = np.zeros(20)
     y0[0] = np.nan
     with pytest.raises(ValueError, match=r"y0 has non-finite entries \['y_b'\]"):
-        jt.simulate(VEH, TRACK, V, y0=y0, t1=0.5)
+        jt.simulate(VEH, _track(), V, y0=y0, t1=0.5)
 
 
 class PoisonedTrack(jt.Track):
@@ -107,7 +116,7 @@ class PoisonedTrack(jt.Track):
 
 
 def test_failure_mid_run_reports_time_and_station():
-    track = PoisonedTrack(**{k: getattr(TRACK, k) for k in TRACK.__dataclass_fields__})
+    track = PoisonedTrack(**{k: getattr(_track(), k) for k in _track().__dataclass_fields__})
     with pytest.raises(jt.SimulationError) as err:
         # a small step budget: a NaN right-hand side is retried with ever smaller steps
         jt.simulate(VEH, track, V, t1=1.0, dt_save=0.05,
@@ -122,13 +131,13 @@ def test_failure_mid_run_reports_time_and_station():
 @pytest.mark.parametrize("speed", [0.0, -3.0, math.nan, math.inf])
 def test_bad_speed(speed):
     with pytest.raises(ValueError, match=r"speed.*m/s"):
-        jt.simulate(VEH, TRACK, speed)
+        jt.simulate(VEH, _track(), speed)
 
 
 @pytest.mark.parametrize("speed", ["fast", "20", True, 20j, None])
 def test_speed_of_the_wrong_type(speed):
     with pytest.raises(TypeError, match=r"simulate: speed must be a real number in m/s, got"):
-        jt.simulate(VEH, TRACK, speed)
+        jt.simulate(VEH, _track(), speed)
 
 
 def test_bad_settings_and_shapes():
@@ -137,9 +146,9 @@ def test_bad_settings_and_shapes():
     with pytest.raises(ValueError, match="rtol"):
         jt.SolverSettings(rtol=-1.0)
     with pytest.raises(ValueError, match=r"y0 must have shape \(20,\)"):
-        jt.simulate(VEH, TRACK, V, y0=np.zeros(3))
+        jt.simulate(VEH, _track(), V, y0=np.zeros(3))
     with pytest.raises(ValueError, match="dt_save"):
-        jt.simulate(VEH, TRACK, V, dt_save=0.0)
+        jt.simulate(VEH, _track(), V, dt_save=0.0)
 
 
 def test_no_recompile_for_new_parameter_values(monkeypatch):
