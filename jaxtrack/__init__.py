@@ -36,7 +36,8 @@ _API = {
     "jaxtrack.model.params": ("FIELDS", "VehicleParams", "assumptions"),
     "jaxtrack.model.measured_track": ("MeasuredTrack",),
     "jaxtrack.model.rail_io": ("load_survey", "read_survey"),
-    "jaxtrack.model.rails": ("Guideway", "RailIrregularity", "realise_rails"),
+    "jaxtrack.model.rails": (
+        "Guideway", "RailIrregularity", "denoise_survey", "realise_rails", "survey_error_draws"),
     "jaxtrack.model.spectra": ("RailSpectrum", "rail_spectrum"),
     "jaxtrack.model.track": (
         "Arc", "Straight", "Track", "TrackInputs", "TrackLike", "Transition"),

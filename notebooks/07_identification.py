@@ -21,8 +21,9 @@
 # over irregular rails, on a track smoothed differently from the track file, at a speed that
 # varies by $\pm 5\,\%$, sampled at 200 Hz with noisy, biased sensors
 # (`jaxtrack.studies.fieldtest`, docs/identification.md). The fit knows only what a test
-# records: the design track file, the rail survey and the run's speed history (which it
-# follows in constant-speed pieces).
+# records: the design track file, the rail survey with its stated accuracy (0.02 mm per
+# sample: the loader Wiener-smooths the survey, `jaxtrack.denoise_survey`) and the run's
+# speed history (which it follows in constant-speed pieces).
 #
 # We fit $K_g$, $C_g$, $K_\alpha$ and the sensor biases by Levenberg-Marquardt through the
 # rollout (`tuning.fit.identify`, what `jaxtrack identify` runs), look at the residuals, ask
@@ -88,13 +89,18 @@ print("HAC bandwidths [samples]:", np.round(rep["bandwidths"], 1),
 for k in ("K_g", "C_g", "K_alpha"):
     lo, hi = rep["ci95"][k]
     print(f"{k}: hidden {hidden[k]:.5g} inside the 95 % interval: {lo <= hidden[k] <= hi}; "
-          f"HAC se / iid se = {rep['se'][k] / rep['se_iid'][k]:.2f}")
+          f"se / iid se = {rep['se'][k] / rep['se_iid'][k]:.2f} (HAC part "
+          f"{rep['se_hac'][k] / rep['se'][k]:.2f}, survey part "
+          f"{rep['se_survey'][k] / rep['se'][k]:.2f} of it, in quadrature)")
 
 # %% [markdown]
 # $K_{stop}$ is reported as not identified with an infinite standard error: its Jacobian
-# column is zero because no guide spring reaches its stop on these runs. The i.i.d. standard
-# errors are several times smaller than the HAC ones: the residuals are far from white (the
-# rails, the smoothing and the speed variation drive them), as the diagnostics show.
+# column is zero because no guide spring reaches its stop on these runs. The reported
+# standard errors are the HAC ones (the residuals are coloured: the survey's remaining error,
+# the smoothing and the speed steps drive them, as the diagnostics show) plus the rail
+# survey's error propagated by draws through the fit (`tuning.fit.survey_covariance`): an
+# error in the model's input, correlated over the rails' longest wavelengths, which no HAC
+# bandwidth of one run resolves.
 
 # %%
 paths = plot_all(rep, FIG)
@@ -116,16 +122,17 @@ print({k: float(getattr(back, k)) for k in ("K_g", "C_g", "K_alpha")})
 # ## 4. Coverage over seeds (full mode)
 #
 # Each seed draws new rails, noise, biases and speed-variation phase; the fit's 95 % intervals
-# (HAC with the fixed-b critical value) should contain the hidden values in about 95 % of the
-# fits, with a binomial spread of $\sqrt{n\,0.95\,0.05}$. The track's smoothing window is
-# fitted too (a wrong window biases $K_g$); $C_g$ under-covers: the rail survey's error biases
-# it low (docs/identification.md, section 6).
+# (HAC plus the survey's error, with the fixed-b critical value) should contain the hidden
+# values in about 95 % of the fits, with a binomial spread of $\sqrt{n\,0.95\,0.05}$. The
+# track's smoothing window is fitted too (a wrong window biases $K_g$). The HAC part alone
+# is printed beside it (docs/identification.md, section 6, says what each part covers).
 
 # %%
 if SEEDS:
     cov = idfit.coverage_study(range(100, 100 + SEEDS), speeds=(15.0,), fit_smoothing=True)
     print(f"{cov['n']} fits: expected {cov['expected']:.1f} +- {cov['binomial_sd']:.1f}")
     for k in cov["fit"]:
-        print(f"  {k}: HAC {cov['hac'][k]} / {cov['n']}, i.i.d. {cov['iid'][k]} / {cov['n']}")
+        print(f"  {k}: HAC + survey {cov['hac'][k]} / {cov['n']}, HAC alone "
+              f"{cov['hac_only'][k]} / {cov['n']}, i.i.d. {cov['iid'][k]} / {cov['n']}")
 else:
     print("quick mode: coverage study skipped (tests/test_fit.py runs it in the slow tier)")

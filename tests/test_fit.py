@@ -250,6 +250,43 @@ def test_jacobian_in_the_track_smoothing_matches_finite_differences(clean_run):
     assert np.linalg.norm(J - fd) <= 1e-5 * max(np.linalg.norm(J), np.linalg.norm(fd))
 
 
+@pytest.mark.slow
+def test_survey_error_step_is_a_refit():
+    """The survey covariance maps each draw of the survey's error to a change of the estimate
+    by one Gauss-Newton step on the moved rails, ``-J_b^+ r_b``: a full refit on rails moved
+    by a draw (once and three times the stated error) lands on that step to 10 % of its
+    largest component; and the draws' covariance is what identify adds to the HAC one."""
+    import dataclasses
+
+    from jaxtrack.studies import fieldtest
+
+    run = fieldtest.field_run(None, 3, v0=15.0)["run"]
+    fit = ("K_g", "C_g", "K_alpha")
+    kw = dict(fit_bias=True, fit_smoothing=True)
+    rep = F.identify([run], fit, survey_draws=4, **kw)
+    pb, _, info = F.build_problem([run], fit, **kw)
+    z = jnp.asarray(rep["z"])
+    cov, mean = F.survey_covariance(rep["z"], pb, [run], info["order"], 4)
+    np.testing.assert_allclose(rep["cov_z_survey"], cov, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(rep["shift_z_survey"], mean, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(rep["cov_z"], rep["cov_z_hac"] + cov, rtol=1e-12, atol=0)
+    assert np.all(np.diag(cov)[:3] > 0)
+    for scale in (1.0, 3.0):
+        d = scale * jt.survey_error_draws(run.survey, run.survey_noise_m, 1, seed=11)[0]
+        moved = jt.RailIrregularity(run.rails.s_start, run.rails.ds,
+                                    np.asarray(run.rails.left) + d[0],
+                                    np.asarray(run.rails.right) + d[1])
+        pb_m = F._with_rails(pb, [run], info["order"], [moved])
+        step = -np.linalg.lstsq(np.asarray(F.jacobian(z, pb_m)),
+                                np.asarray(F.residuals_jit(z, pb_m)), rcond=F.RCOND)[0]
+        refit = F.identify([dataclasses.replace(run, rails=moved)], fit, survey_draws=0, **kw)
+        actual = np.asarray(refit["z"]) - np.asarray(rep["z"])
+        # the change: well above the solver's tolerance (1e-5) and a standard error's size
+        assert np.abs(step[:2]).max() > 1e-3
+        np.testing.assert_allclose(actual[:3], step[:3], rtol=0,
+                                   atol=0.1 * np.abs(step[:3]).max())
+
+
 @pytest.fixture(scope="module")
 def coverage():
     """The coverage study over N_COVERAGE seeds (JAXTRACK_COVERAGE_SEEDS, default 12), the

@@ -95,11 +95,48 @@ def test_bad_csv(tmp_path, header, rows, match):
      r"noise.y_body_m = 0.0 m must be positive"),
     ('track = "track.toml"\n[speed_history]\ntime_s = [0.0, 0.0]\nspeed_m_s = [1.0, 2.0]\n',
      r"speed_history.time_s\[1\] = 0.0 s does not increase"),
+    ('track = "track.toml"\nspeed_m_s = 10.0\nsurvey_noise_m = 2e-5\n',
+     r"survey_noise_m = 2e-05 m is given but no rails"),
 ])
 def test_bad_conditions(tmp_path, toml, match):
     csv = _write(tmp_path, ["time_s", "y_body_m"], [(0, 0), (1, 0), (2, 0)], toml=toml)
     with pytest.raises(ValueError, match=match):
         M.load_run(csv)
+
+
+def _rails_file(d, n=200):
+    st = 0.25 * np.arange(n) - 5.0
+    rng = np.random.default_rng(0)
+    left = 2e-4 * np.sin(2 * np.pi * st / 15.0) + rng.normal(size=n) * 2e-5
+    right = left - 1e-4 * np.cos(2 * np.pi * st / 9.0)
+    (d / "rails.csv").write_text("station_m,left_m,right_m\n" + "\n".join(
+        f"{a!r},{b!r},{c!r}" for a, b, c in zip(st.tolist(), left.tolist(), right.tolist(),
+                                                strict=True)) + "\n")
+    return st, left, right
+
+
+def test_stated_survey_error_smooths_the_rails(tmp_path):
+    """survey_noise_m in the conditions: the run's rails are jaxtrack.denoise_survey of the
+    survey with that error; without it the survey as it is."""
+    st, left, right = _rails_file(tmp_path)
+    base = 'track = "track.toml"\nspeed_m_s = 10.0\nrails = "rails.csv"\n'
+    csv = _write(tmp_path, ["time_s", "y_body_m"], [(0, 0), (1, 0), (2, 0)], toml=base)
+    raw = M.load_run(csv)
+    assert raw.survey_noise_m is None
+    np.testing.assert_array_equal(np.asarray(raw.rails.left), left)
+    csv = _write(tmp_path, ["time_s", "y_body_m"], [(0, 0), (1, 0), (2, 0)],
+                 toml=base + "survey_noise_m = 2e-5\n")
+    run = M.load_run(csv)
+    assert run.survey_noise_m == 2e-5
+    ref = jt.denoise_survey(jt.RailIrregularity.from_arrays(st, left, right), 2e-5)
+    np.testing.assert_array_equal(np.asarray(run.rails.left), np.asarray(ref.left))
+    np.testing.assert_array_equal(np.asarray(run.rails.right), np.asarray(ref.right))
+    assert np.abs(np.asarray(run.rails.left) - left).max() > 1e-5  # smoothed, not copied
+    for bad in ("-1e-5", "0.0", '"0.02 mm"'):
+        csv = _write(tmp_path, ["time_s", "y_body_m"], [(0, 0), (1, 0), (2, 0)],
+                     toml=base + f"survey_noise_m = {bad}\n")
+        with pytest.raises(ValueError, match=r"survey_noise_m = .* m must be a positive"):
+            M.load_run(csv)
 
 
 def test_missing_conditions_and_beyond_track(tmp_path):

@@ -157,3 +157,92 @@ def test_simulate_command_on_a_random_and_on_a_surveyed_guideway(tmp_path):
         out[tag] = jt.read_csv(tmp_path / tag / "timeseries.csv")
     for name in ("guide_force_front_inner_N", "guide_force_rear_outer_N"):
         np.testing.assert_allclose(out["psd"][name], out["survey"][name], rtol=0, atol=1e-3)
+
+
+def _band_limited(rng, n, ds, band_m, rms):
+    """A random signal on n samples with its spectrum inside the wavelength band [m]."""
+    f = np.fft.rfftfreq(n, ds)  # cycles per metre
+    keep = (f >= 1 / band_m[1]) & (f <= 1 / band_m[0])
+    X = np.where(keep, rng.normal(size=f.size) + 1j * rng.normal(size=f.size), 0.0)
+    x = np.fft.irfft(X, n=n)
+    return x * rms / x.std()
+
+
+def test_denoise_survey_removes_the_error_outside_the_rails_band():
+    """Rails with wavelengths of 3-50 m, surveyed every 0.25 m with 0.02 mm white error: the
+    Wiener smoother leaves about the error inside the band, sqrt(band / Nyquist) of it (what
+    no filter can separate from the rails), and of a survey of error alone about a fifth is left
+    (a noise floor misnormalised by a factor 2 fails one of the checks)."""
+    rng = np.random.default_rng(3)
+    n, ds, sigma = 520, 0.25, 2e-5
+    left = _band_limited(rng, n, ds, (3.0, 50.0), 2.5e-4)
+    right = _band_limited(rng, n, ds, (3.0, 50.0), 2.5e-4)
+    err = rng.normal(size=(2, n)) * sigma
+    survey = jt.RailIrregularity(10.0, ds, left + err[0], right + err[1])
+    out = jt.denoise_survey(survey, sigma)
+    assert float(out.s_start) == 10.0 and float(out.ds) == ds and out.n == n
+    floor = sigma * np.sqrt((1 / 3.0) / (1 / (2 * ds)))  # the error's share inside the band
+    for got, true in ((out.left, left), (out.right, right)):
+        e = np.asarray(got) - true
+        assert 0.8 * floor < e.std() < 1.6 * floor, (e.std(), floor)
+    # the error alone: a fifth of it passes (where the periodogram's scatter lifts it over
+    # the floor), three quarters of it with the floor stated half as large
+    alone = jt.denoise_survey(jt.RailIrregularity(0.0, ds, err[0], err[1]), sigma)
+    assert np.asarray(alone.left).std() < 0.3 * sigma
+    half = jt.denoise_survey(jt.RailIrregularity(0.0, ds, err[0], err[1]), sigma / 2)
+    assert np.asarray(half.left).std() > 0.6 * sigma
+
+
+def test_denoise_survey_keeps_clean_rails_and_a_ramp():
+    """A noise-free survey (a 20 m sinusoid of 1 mm on a 1 mm-per-100 m ramp) stated with a
+    small error comes back to 0.1 % of its amplitude more than 2 m from the survey's ends, the
+    ramp included (the detrend), and to 1 % at the ends (the even extension's kink there)."""
+    s = np.arange(0.0, 130.0, 0.25)
+    x = 1e-3 * np.sin(2 * np.pi * s / 20.0) + 1e-5 * s
+    out = jt.denoise_survey(jt.RailIrregularity(0.0, 0.25, x, -x), 1e-6)
+    inside = slice(8, -8)
+    np.testing.assert_allclose(np.asarray(out.left)[inside], x[inside], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(out.right)[inside], -x[inside], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(np.asarray(out.left), x, rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("noise,match", [
+    (-1e-5, r"noise_m = -1e-05 m must be a positive number"),
+    (float("nan"), r"noise_m = nan m must be a positive"),
+    (True, r"noise_m = True m must be a positive"),
+])
+def test_denoise_survey_bad_input(noise, match):
+    rails = jt.RailIrregularity(0.0, 0.25, np.zeros(64), np.zeros(64))
+    with pytest.raises(ValueError, match=match):
+        jt.denoise_survey(rails, noise)
+    with pytest.raises(ValueError, match=r"too few.*at least 16"):
+        jt.denoise_survey(jt.RailIrregularity(0.0, 0.25, np.zeros(8), np.zeros(8)), 1e-5)
+    with pytest.raises(ValueError, match=r"periodic"):
+        jt.denoise_survey(jt.RailIrregularity(0.0, 0.25, np.zeros(64), np.zeros(64),
+                                              periodic=True), 1e-5)
+
+
+def test_survey_error_draws_have_the_smoothed_errors_size():
+    """The draws are the stated white error through the smoother's fixed gains: over 200
+    draws their per-sample spread matches the realised error of denoise_survey on band-limited
+    rails (10 %: the realised error also holds the part of the rails the smoother removes),
+    they are far below the raw error, seeded, and of the survey's shape."""
+    rng = np.random.default_rng(5)
+    n, ds, sigma = 520, 0.25, 2e-5
+    left = _band_limited(rng, n, ds, (3.0, 50.0), 2.5e-4)
+    right = _band_limited(rng, n, ds, (3.0, 50.0), 2.5e-4)
+    errs = []
+    for k in range(8):  # the realised error, over 8 surveys of the same rails
+        e = np.random.default_rng(100 + k).normal(size=(2, n)) * sigma
+        out = jt.denoise_survey(jt.RailIrregularity(0.0, ds, left + e[0], right + e[1]), sigma)
+        errs.append(np.asarray(out.left)[8:-8] - left[8:-8])
+    realised = np.std(errs)
+    e = rng.normal(size=(2, n)) * sigma
+    survey = jt.RailIrregularity(0.0, ds, left + e[0], right + e[1])
+    d = jt.survey_error_draws(survey, sigma, 200, seed=1)
+    assert d.shape == (200, 2, n)
+    spread = d[:, 0, 8:-8].std()
+    assert spread == pytest.approx(realised, rel=0.1), (spread, realised)
+    assert spread < 0.7 * sigma
+    np.testing.assert_array_equal(d, jt.survey_error_draws(survey, sigma, 200, seed=1))
+    assert not np.array_equal(d, jt.survey_error_draws(survey, sigma, 200, seed=2))

@@ -50,6 +50,8 @@ Z95 = 1.959963984540054
 UNIDENTIFIED_SE = 0.5
 #: Singular values below this fraction of the largest are treated as exactly zero.
 RCOND = 1e-10
+#: Draws of a stated survey error propagated to the estimates (:func:`survey_covariance`).
+SURVEY_DRAWS = 32
 
 
 class _Observe(eqx.Module):
@@ -497,8 +499,14 @@ def newey_west(scores: np.ndarray, bandwidth: float) -> np.ndarray:
 
 
 def uncertainty(J: np.ndarray, res: np.ndarray, blocks, labels, n_phys: int,
-                bandwidth: float | None = None) -> dict[str, Any]:
+                bandwidth: float | None = None,
+                cov_input: np.ndarray | None = None) -> dict[str, Any]:
     """Standard errors of ``z`` (i.i.d. and HAC), correlation, singular values, null space.
+
+    With ``cov_input`` (the covariance of ``z`` from an error in the model's input, e.g. the
+    rail survey's: :func:`survey_covariance`), the reported covariance ``cov`` and standard
+    errors ``se`` are the HAC ones plus it (``cov_hac``, ``se_hac``: the HAC part alone); the
+    correlation, the combinations and the identifiability are those of ``cov``.
 
     Args:
         J: (N, p) Jacobian of the weighted residuals with respect to ``z``.
@@ -530,6 +538,7 @@ def uncertainty(J: np.ndarray, res: np.ndarray, blocks, labels, n_phys: int,
             bws.append(bw)
             meat += newey_west(g, bw)
     cov_hac = inv @ meat @ inv
+    cov = cov_hac if cov_input is None else cov_hac + np.asarray(cov_input)
     # fixed-b critical value of the Bartlett-kernel t statistic (Kiefer and Vogelsang 2005):
     # the HAC interval is +- crit * se with b = (M + 1) / T, the largest over the runs
     b = max(((bw + 1.0) / blocks_T for bw, blocks_T in zip(bws, _lengths(blocks),
@@ -538,27 +547,30 @@ def uncertainty(J: np.ndarray, res: np.ndarray, blocks, labels, n_phys: int,
     null = ~keep
     se_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0))
     se_hac = np.sqrt(np.maximum(np.diag(cov_hac), 0))
+    se = np.sqrt(np.maximum(np.diag(cov), 0))
     loads_null = np.any(np.abs(Vt[null]) > 0.1, axis=0) if null.any() else np.zeros(p, bool)
     se_iid[loads_null] = np.inf
     se_hac[loads_null] = np.inf
-    d = np.sqrt(np.maximum(np.diag(cov_hac), 1e-300))
-    corr = cov_hac / np.outer(d, d)
-    # combinations: each right singular vector, with the HAC standard error along it
+    se[loads_null] = np.inf
+    d = np.sqrt(np.maximum(np.diag(cov), 1e-300))
+    corr = cov / np.outer(d, d)
+    # combinations: each right singular vector, with the standard error (of cov) along it
     combos = []
     for i in range(p):
         v = Vt[i]
-        se_v = math.inf if not keep[i] else float(np.sqrt(max(v @ cov_hac @ v, 0.0)))
+        se_v = math.inf if not keep[i] else float(np.sqrt(max(v @ cov @ v, 0.0)))
         comp = {labels[j]: float(v[j]) for j in np.argsort(-np.abs(v)) if abs(v[j]) > 0.1}
         combos.append(dict(singular_value=float(S[i]),
                            relative_singular_value=float(S[i] / S[0]), direction=comp,
-                           se_hac=se_v, identified=bool(keep[i] and se_v <= UNIDENTIFIED_SE)))
+                           se=se_v, identified=bool(keep[i] and se_v <= UNIDENTIFIED_SE)))
     ident = np.ones(p, bool)
     for c, v in zip(combos, Vt, strict=True):
         if not c["identified"]:
             ident &= ~(np.abs(v) > 0.3)
-    ident &= se_hac <= UNIDENTIFIED_SE
-    ident[n_phys:] = np.isfinite(se_hac[n_phys:])  # offsets, biases: finite is enough
+    ident &= se <= UNIDENTIFIED_SE
+    ident[n_phys:] = np.isfinite(se[n_phys:])  # offsets, biases: finite is enough
     return dict(cov_iid=cov_iid, cov_hac=cov_hac, se_iid=se_iid, se_hac=se_hac, corr=corr,
+                cov=cov, se=se, cov_input=cov_input,
                 singular_values=S, right_singular_vectors=Vt, combinations=combos,
                 identified=ident, bandwidths=bws, s2=s2, dof=dof, critical_value=crit,
                 fixed_b=b)
@@ -592,14 +604,74 @@ def statement(combos, labels, n_phys: int) -> list[str]:
             what = f"{k} is not identified by these runs"
         else:
             what = f"the data cannot separate {', '.join(phys)}: the product {terms}"
-        se = c["se_hac"]
+        se = c["se"]
         out.append(f"{what} (standard error of its logarithm "
                    f"{'infinite: no information' if not math.isfinite(se) else f'{se:.3g}'}, "
                    f"relative singular value {c['relative_singular_value']:.2e})")
     if not out:
-        out.append("every fitted parameter and combination is identified (HAC standard error "
+        out.append("every fitted parameter and combination is identified (standard error "
                    f"of each log-combination <= {UNIDENTIFIED_SE})")
     return out
+
+
+def _with_rails(pb: Problem, runs, order, rails) -> Problem:
+    """``pb`` with run ``i`` on the rails ``rails[i]`` (its tables remade where it has them)."""
+    groups = []
+    for g, members in zip(pb.groups, _members(order, pb), strict=True):
+        tracks = [runs[i].track if rails[i] is None else jt.Guideway(runs[i].track, rails[i])
+                  for i in members]
+        g2 = eqx.tree_at(lambda q: q.track, g, jax.tree.map(lambda *x: jnp.stack(x), *tracks))
+        groups.append(g2 if g.tables is None else _with_tables(g2, pb.vehicle))
+    return eqx.tree_at(lambda q: q.groups, pb, tuple(groups))
+
+
+def survey_covariance(z, pb: Problem, runs, order, n_draws: int = SURVEY_DRAWS,
+                      seed: int = 0, progress=None) -> tuple[np.ndarray, np.ndarray] | None:
+    """The covariance of ``z`` from the rail survey's error (an error in the model's input).
+
+    For each run whose survey error is stated (``MeasuredRun.survey_noise_m``, its rails the
+    Wiener-smoothed survey), ``n_draws`` draws of what that error leaves in the smoothed rails
+    (:func:`jaxtrack.survey_error_draws`: white error of the stated level through the same
+    smoother) are added to the rails, and the estimate's change is one Gauss-Newton step from
+    ``z`` on the moved rails, ``dz = -J_b^+ r_b(z)`` (the residuals and the Jacobian both on
+    the moved rails: at the optimum ``J^T r = 0``, and the change of ``J^T r`` is
+    ``J^T dr + dJ^T r``, whose second term is not small where the residuals are not; a step
+    with the unmoved Jacobian missed C_g's change by 50 % on the field test, this one is within
+    a few percent of a full refit: ``tests/test_fit.py``). The covariance is the draws' second
+    moment ``mean(dz dz^T)`` (their mean, the part of the survey error's effect that is a
+    bias, is in it and is returned too). The HAC sandwich sees the same error only through
+    the residuals of each run, where its response is correlated over the rails' longest
+    wavelengths, about the run's length, which no HAC bandwidth resolves.
+
+    Returns:
+        ``(second_moment, mean)`` of ``dz`` over the draws, or None if no run states its
+        survey's error (or ``n_draws`` is 0).
+    """
+    idx = [i for i, r in enumerate(runs)
+           if getattr(r, "survey_noise_m", None) and getattr(r, "survey", None) is not None]
+    if not idx or n_draws < 1:
+        return None
+    zj = jnp.asarray(z)
+    draws = {i: jt.survey_error_draws(runs[i].survey, runs[i].survey_noise_m, n_draws,
+                                      seed + 7 * i) for i in idx}
+    dz = np.zeros((n_draws, len(z)))
+    for b in range(n_draws):
+        rails = [r.rails for r in runs]
+        for i in idx:
+            ri = runs[i].rails
+            rails[i] = jt.RailIrregularity(ri.s_start, ri.ds, np.asarray(ri.left) + draws[i][b, 0],
+                                           np.asarray(ri.right) + draws[i][b, 1])
+        pb_b = _with_rails(pb, runs, order, rails)
+        rb = np.asarray(residuals_jit(zj, pb_b))
+        Jb = np.asarray(jacobian(zj, pb_b))
+        if not (np.all(np.isfinite(rb)) and np.all(np.isfinite(Jb))):
+            raise ValueError("identify: the rollout fails on the rails of a survey-error draw "
+                             f"({b + 1} of {n_draws})")
+        dz[b] = -np.linalg.lstsq(Jb, rb, rcond=RCOND)[0]
+        if progress is not None and ((b + 1) % 8 == 0 or b + 1 == n_draws):
+            print(f"identify: the survey's error, draw {b + 1} of {n_draws}", file=progress,
+                  flush=True)
+    return dz.T @ dz / n_draws, dz.mean(axis=0)
 
 
 # --- the whole identification -----------------------------------------------------------------
@@ -609,7 +681,7 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
              transform: str = "log", bounds=None, start=None, max_steps: int = 60,
              dt_model: float = 0.01, bandwidth: float | None = None,
              follow_speed: bool = True, fit_smoothing: bool = False,
-             progress=None) -> dict[str, Any]:
+             survey_draws: int = SURVEY_DRAWS, progress=None) -> dict[str, Any]:
     """Fit ``fit`` to the measured ``runs`` (:class:`tuning.measured.MeasuredRun`) and report.
 
     Args:
@@ -623,9 +695,12 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
             file's, :func:`build_problem`; reported as ``track_smoothing_m``).
         transform: ``"log"`` (positive) or ``"sigmoid"`` (inside ``bounds``).
         start: ``{field: value}`` starting values (default: the base vehicle's).
+        survey_draws: draws of a stated rail-survey error propagated to the estimates
+            (:func:`survey_covariance`; 0: none, the HAC errors alone).
         progress: a stream for progress lines (e.g. ``sys.stderr``) or None.
 
-    Returns a dict: ``values``, ``se`` (HAC, delta method), ``se_iid``, ``ci95`` (HAC, mapped
+    Returns a dict: ``values``, ``se`` (HAC plus the survey's input error, delta method),
+    ``se_hac`` and ``se_survey`` (its two parts), ``se_iid``, ``ci95`` (from ``se``, mapped
     through the transform), ``corr``, ``singular_values``, ``statements``, ``vehicle``, the
     residuals, predictions and the history; raises ``ValueError`` if the fit fails or leaves
     non-finite numbers.
@@ -659,11 +734,16 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
     if not np.all(np.isfinite(J)):
         raise ValueError("identify: the Jacobian at the optimum is not finite")
     blocks = [tuple(g.values.shape) for g in pb.groups]
-    u = uncertainty(J, res, blocks, labels, len(fit), bandwidth)
+    sv = survey_covariance(z, pb, runs, info["order"], survey_draws, progress=progress)
+    cov_survey, shift_survey = (None, None) if sv is None else sv
+    u = uncertainty(J, res, blocks, labels, len(fit), bandwidth, cov_input=cov_survey)
     fitted_vehicle = _vehicle(jnp.asarray(z), pb)
     n = len(fit)
-    values, se, se_iid, ci = {}, {}, {}, {}
+    values, se, se_iid, ci, se_hac, se_survey = {}, {}, {}, {}, {}, {}
     crit = u["critical_value"]
+    sz = u["se"]
+    sz_survey = (np.sqrt(np.maximum(np.diag(cov_survey), 0.0)) if cov_survey is not None
+                 else np.zeros(len(z)))
     # delta method: dx/dz of the transform
     allf = tunable_fields()
     for j, name in enumerate(fit):
@@ -671,34 +751,35 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
         values[name] = x
         if transform == "log":
             dxdz = x
-            lo, hi = (math.exp(z[j] - crit * u["se_hac"][j]),
-                      math.exp(z[j] + crit * u["se_hac"][j]))
+            lo, hi = math.exp(z[j] - crit * sz[j]), math.exp(z[j] + crit * sz[j])
         else:
             a, b = float(pb.fmap.lower[allf.index(name)]), float(pb.fmap.upper[allf.index(name)])
             sg = 1 / (1 + math.exp(-z[j]))
             dxdz = (b - a) * sg * (1 - sg)
             f = lambda t, a=a, b=b: a + (b - a) / (1 + math.exp(-t)) if math.isfinite(t) else (
                 b if t > 0 else a)
-            lo, hi = f(z[j] - crit * u["se_hac"][j]), f(z[j] + crit * u["se_hac"][j])
-        se[name] = dxdz * float(u["se_hac"][j])
+            lo, hi = f(z[j] - crit * sz[j]), f(z[j] + crit * sz[j])
+        se[name] = dxdz * float(sz[j])
+        se_hac[name] = dxdz * float(u["se_hac"][j])
+        se_survey[name] = dxdz * float(sz_survey[j])
         se_iid[name] = dxdz * float(u["se_iid"][j])
         ci[name] = (lo, hi)
     extra = {}
     if fit_offset:
         extra["time_offset_s"] = dict(value=float(z[n] * DT_SCALE),
-                                      se=float(u["se_hac"][n] * DT_SCALE),
+                                      se=float(sz[n] * DT_SCALE),
                                       se_iid=float(u["se_iid"][n] * DT_SCALE))
     if fit_station_offset:
         m = n + int(fit_offset)
         extra["station_offset_m"] = dict(value=float(z[m] * DS_SCALE),
-                                         se=float(u["se_hac"][m] * DS_SCALE),
+                                         se=float(sz[m] * DS_SCALE),
                                          se_iid=float(u["se_iid"][m] * DS_SCALE))
     if fit_smoothing:
         m = n + int(fit_offset) + int(fit_station_offset)
         w = float(runs[0].track.smoothing) * math.exp(z[m])
         extra["track_smoothing_m"] = dict(
-            value=w, se=w * float(u["se_hac"][m]), se_iid=w * float(u["se_iid"][m]),
-            ci95=(w * math.exp(-crit * u["se_hac"][m]), w * math.exp(crit * u["se_hac"][m])))
+            value=w, se=w * float(sz[m]), se_iid=w * float(u["se_iid"][m]),
+            ci95=(w * math.exp(-crit * sz[m]), w * math.exp(crit * sz[m])))
     if fit_bias:
         k = n + _n_offsets(pb)
         for g in pb.groups:
@@ -706,7 +787,7 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
             for rr in range(sig.shape[0]):
                 for c in range(sig.shape[1]):
                     extra[labels[k]] = dict(value=float(z[k] * sig[rr, c]),
-                                            se=float(u["se_hac"][k] * sig[rr, c]),
+                                            se=float(sz[k] * sig[rr, c]),
                                             se_iid=float(u["se_iid"][k] * sig[rr, c]))
                     k += 1
     # predictions and residuals in the channels' units, per run
@@ -738,11 +819,14 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
                 :, allf.index(name)]
     report = dict(
         fit=list(fit), labels=labels, transform=transform, values=values,
-        units={k: jt.FIELDS[k].unit for k in fit}, se=se, se_iid=se_iid, ci95=ci,
+        units={k: jt.FIELDS[k].unit for k in fit}, se=se, se_hac=se_hac, se_survey=se_survey,
+        se_iid=se_iid, ci95=ci,
         identified={lab: bool(u["identified"][j]) for j, lab in enumerate(labels)},
         start={k: float(getattr(vehicle, k)) for k in fit},
-        z=z, z_start=z0, se_z_hac=u["se_hac"], se_z_iid=u["se_iid"],
-        corr=u["corr"], cov_z_hac=u["cov_hac"], cov_z_iid=u["cov_iid"],
+        z=z, z_start=z0, se_z=sz, se_z_hac=u["se_hac"], se_z_iid=u["se_iid"],
+        se_z_survey=sz_survey, corr=u["corr"], cov_z=u["cov"], cov_z_hac=u["cov_hac"],
+        cov_z_survey=cov_survey, shift_z_survey=shift_survey, cov_z_iid=u["cov_iid"],
+        survey_draws=int(survey_draws) if cov_survey is not None else 0,
         singular_values=u["singular_values"], combinations=u["combinations"],
         statements=statement(u["combinations"], labels, n), bandwidths=u["bandwidths"],
         critical_value=crit, fixed_b=u["fixed_b"],
@@ -765,13 +849,15 @@ def identify(runs, fit, *, vehicle=None, fit_offset: bool = False, fit_bias: boo
 
 def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
                    fit_bias: bool = True, follow_speed: bool = True,
-                   fit_smoothing: bool = False, progress=None,
-                   **field_kwargs) -> dict[str, Any]:
+                   fit_smoothing: bool = False, survey_draws: int = SURVEY_DRAWS,
+                   progress=None, **field_kwargs) -> dict[str, Any]:
     """Fit the synthetic field test (:func:`jaxtrack.studies.fieldtest.field_run`, with every
     mismatch) for each seed and count how often the 95 % intervals contain the hidden values:
-    HAC with the fixed-b critical value (what :func:`identify` reports) and the i.i.d. ones
-    (``z +- 1.96 se_iid``). Returns the counts per field, the number of fits and the records;
-    the binomial spread of a count at 95 % is ``sqrt(n 0.95 0.05)``."""
+    ``hac``, the intervals :func:`identify` reports (HAC plus the survey's input error, with
+    the fixed-b critical value), ``hac_only`` (the HAC part alone, the same critical value)
+    and ``iid`` (``z +- 1.96 se_iid``). Returns the counts per field, the number of fits and
+    the records (``z_error``: the error in reported standard errors); the binomial spread of
+    a count at 95 % is ``sqrt(n 0.95 0.05)``."""
     from jaxtrack.studies.fieldtest import field_run
 
     records = []
@@ -782,16 +868,18 @@ def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
             runs.append(fr["run"])
             hidden = fr["truth"]["hidden"]
         rep = identify(runs, fit, fit_bias=fit_bias, follow_speed=follow_speed,
-                       fit_smoothing=fit_smoothing)
+                       fit_smoothing=fit_smoothing, survey_draws=survey_draws)
         rec = dict(seed=seed, values=rep["values"], hidden={k: hidden[k] for k in fit},
-                   in_hac={}, in_iid={}, z_error={},
+                   in_hac={}, in_hac_only={}, in_iid={}, z_error={},
                    track_smoothing_m=rep["extra"].get("track_smoothing_m"))
         for j, k in enumerate(fit):
             zt = math.log(hidden[k])
             zh = float(rep["z"][j])
             rec["in_hac"][k] = bool(rep["ci95"][k][0] <= hidden[k] <= rep["ci95"][k][1])
+            rec["in_hac_only"][k] = bool(abs(zh - zt) <= rep["critical_value"]
+                                         * float(rep["se_z_hac"][j]))
             rec["in_iid"][k] = bool(abs(zh - zt) <= Z95 * float(rep["se_z_iid"][j]))
-            rec["z_error"][k] = (zh - zt) / float(rep["se_z_hac"][j])
+            rec["z_error"][k] = (zh - zt) / float(rep["se_z"][j])
         records.append(rec)
         if progress is not None:
             print(f"coverage: seed {seed}: " + ", ".join(
@@ -801,6 +889,7 @@ def coverage_study(seeds, fit=("K_g", "C_g", "K_alpha"), *, speeds=(15.0,),
     n = len(records)
     return dict(n=n, fit=list(fit), speeds=list(speeds),
                 hac={k: sum(r["in_hac"][k] for r in records) for k in fit},
+                hac_only={k: sum(r["in_hac_only"][k] for r in records) for k in fit},
                 iid={k: sum(r["in_iid"][k] for r in records) for k in fit},
                 expected=0.95 * n, binomial_sd=math.sqrt(n * 0.95 * 0.05), records=records)
 

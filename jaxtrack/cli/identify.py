@@ -107,11 +107,13 @@ def run(args: argparse.Namespace) -> int:
                        bandwidth=args.bandwidth, progress=sys.stderr)
         jt.write_text(out / "vehicle.toml", rep["vehicle"].to_toml())
         jt.write_json(out / "result.json", report_json(rep))
-        params = {"value": [], "se_hac": [], "se_iid": [], "ci95_low": [], "ci95_high": [],
-                  "identified": []}
+        params = {"value": [], "se": [], "se_hac": [], "se_survey": [], "se_iid": [],
+                  "ci95_low": [], "ci95_high": [], "identified": []}
         for n in fit:
             params["value"].append(rep["values"][n])
-            params["se_hac"].append(rep["se"][n])
+            params["se"].append(rep["se"][n])
+            params["se_hac"].append(rep["se_hac"][n])
+            params["se_survey"].append(rep["se_survey"][n])
             params["se_iid"].append(rep["se_iid"][n])
             params["ci95_low"].append(rep["ci95"][n][0])
             params["ci95_high"].append(rep["ci95"][n][1])
@@ -160,19 +162,26 @@ def _write_named_csv(path, row_names, columns) -> None:
 
 
 def format_table(rep: dict[str, Any]) -> str:
-    """The estimates with their HAC and i.i.d. standard errors and 95 % intervals."""
+    """The estimates with their standard errors (HAC, plus the rail survey's error where the
+    runs state it; and i.i.d.) and 95 % intervals."""
     import jaxtrack as jt
 
-    lines = [f"{'field':10s} {'start':>12s} {'fitted':>12s} {'se (HAC)':>10s} {'se (iid)':>10s}"
-             f"  {'95 % interval (HAC)':>26s}  unit"]
+    survey = bool(rep.get("survey_draws"))
+    what = "HAC+survey" if survey else "HAC"
+    lines = [f"{'field':10s} {'start':>12s} {'fitted':>12s} {'se (' + what + ')':>15s} "
+             f"{'se (iid)':>10s}  {'95 % interval (' + what + ')':>33s}  unit"]
     for n in rep["fit"]:
         lo, hi = rep["ci95"][n]
         se = rep["se"][n]
         flag = "" if rep["identified"][n] else "   NOT IDENTIFIED"
         lines.append(f"{n:10s} {rep['start'][n]:12.5g} {rep['values'][n]:12.5g} "
-                     f"{se:10.3g} {rep['se_iid'][n]:10.3g}  [{lo:11.5g}, {hi:11.5g}]  "
+                     f"{se:15.3g} {rep['se_iid'][n]:10.3g}  {'':7s}[{lo:11.5g}, {hi:11.5g}]  "
                      f"{jt.FIELDS[n].unit}{flag}")
     for k, v in rep["extra"].items():
-        lines.append(f"{k}: {v['value']:.6g} +- {v['se']:.3g} (HAC)")
+        lines.append(f"{k}: {v['value']:.6g} +- {v['se']:.3g} ({what})")
+    if survey:
+        lines.append(f"- the rail survey's stated error, propagated by {rep['survey_draws']} "
+                     "draws, is part of the standard errors: " + ", ".join(
+                         f"{n} {rep['se_survey'][n]:.3g}" for n in rep["fit"]) + " of them")
     lines += [f"- {s}" for s in rep["statements"]]
     return "\n".join(lines)

@@ -215,6 +215,103 @@ class RailIrregularity(eqx.Module):
         return cls(0.0, ds_m, left_amplitude_m * shape, right_amplitude_m * shape)
 
 
+def _smooth(x: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """The linear smoother of :func:`denoise_survey` with its gains fixed: the linear trend
+    kept, the rest evenly extended (no jump where the FFT wraps) and filtered by ``gain``."""
+    n = x.size
+    k = np.arange(n)
+    trend = np.polyval(np.polyfit(k, x, 1), k)
+    r = x - trend
+    X = np.fft.rfft(np.concatenate([r, r[::-1]]))
+    return np.fft.irfft(gain * X, n=2 * n)[:n] + trend
+
+
+def _wiener_gain(x: np.ndarray, noise_m: float, half_width: int) -> np.ndarray:
+    """One rail's Wiener gains (over the evenly extended record's rfft bins)."""
+    n = x.size
+    k = np.arange(n)
+    r = x - np.polyval(np.polyfit(k, x, 1), k)
+    P = np.abs(np.fft.rfft(np.concatenate([r, r[::-1]]))) ** 2
+    # the periodogram averaged over 2 half_width + 1 neighbouring bins (Daniell), its ends
+    # reflected; white error of variance sigma^2 has E|X_k|^2 = 2 n sigma^2 here
+    pad = np.concatenate([P[half_width:0:-1], P, P[-2:-half_width - 2:-1]])
+    Ps = np.convolve(pad, np.ones(2 * half_width + 1) / (2 * half_width + 1), mode="valid")
+    gain = np.clip(1.0 - 2 * n * noise_m**2 / np.maximum(Ps, 1e-300), 0.0, 1.0)
+    gain[0] = 1.0  # the mean (zero after the detrend) is kept
+    return gain
+
+
+def _survey_gains(rails, noise_m, half_width):
+    if not (isinstance(noise_m, int | float) and not isinstance(noise_m, bool)
+            and math.isfinite(noise_m) and noise_m > 0):
+        raise ValueError(f"denoise_survey: noise_m = {noise_m!r} m must be a positive number "
+                         "(the survey error's standard deviation per sample)")
+    if rails.periodic:
+        raise ValueError("denoise_survey: the rails are periodic (a realisation), not a survey")
+    n = rails.n
+    if n < 16:
+        raise ValueError(f"denoise_survey: {n} samples are too few to estimate the survey's "
+                         "spectrum (at least 16)")
+    hw = max(2, n // 100) if half_width is None else int(half_width)
+    if hw < 1:
+        raise ValueError(f"denoise_survey: half_width = {half_width} bins must be >= 1")
+    return tuple(_wiener_gain(np.asarray(x, float), float(noise_m), hw)
+                 for x in (rails.left, rails.right))
+
+
+def denoise_survey(rails: RailIrregularity, noise_m: float, *,
+                   half_width: int | None = None) -> RailIrregularity:
+    r"""A surveyed pair of rails with the survey's white error filtered out (a Wiener smoother).
+
+    A survey is the rails plus the instrument's error, here white of the stated standard
+    deviation ``noise_m`` at each sample. Fed to the model as it is, that error is an input
+    the real vehicle never saw, at every wavelength down to two samples, where the rails
+    themselves have almost nothing; the output-error fit then explains its response with
+    wrong parameters (errors in variables: the guide damping is biased low,
+    docs/identification.md, section 7). The smoother returns the conditional mean of the rails
+    given the survey for a Gaussian stationary rail: in the frequency domain
+    ``H = S_r / (S_r + S_n)``, with the survey's spectrum ``S_r + S_n`` estimated from the
+    survey itself (its periodogram, linear trend removed, evenly extended, averaged over
+    ``2 half_width + 1`` bins) and the error's flat ``S_n`` from ``noise_m``:
+    ``H = max(0, 1 - S_n / S_survey)``, zero phase. What it leaves of the rails' error is
+    uncorrelated with what it returns (the orthogonality of the conditional mean), so for a
+    response linear in the rails, the model's output on the smoothed rails is the expected
+    output given the survey: the residual left is the response to the smoother's error, which
+    is coloured but does not bias the fit (the HAC errors account for its colour). Within
+    about 2 m of the survey's ends the even extension's kink costs accuracy (there the smoothed
+    rails are about as far from the true ones as the survey): survey beyond the run.
+
+    Args:
+        rails: the survey (not periodic).
+        noise_m: the survey error's standard deviation per sample [m] (> 0).
+        half_width: periodogram bins averaged on each side (default: 1 % of the samples,
+            at least 2).
+
+    Returns:
+        The smoothed rails on the same grid.
+    """
+    gl, gr = _survey_gains(rails, noise_m, half_width)
+    return RailIrregularity(rails.s_start, rails.ds, _smooth(np.asarray(rails.left, float), gl),
+                            _smooth(np.asarray(rails.right, float), gr))
+
+
+def survey_error_draws(rails: RailIrregularity, noise_m: float, n_draws: int, seed: int = 0,
+                       *, half_width: int | None = None) -> np.ndarray:
+    """Draws of what the survey's error leaves in :func:`denoise_survey`'s rails: white error
+    of ``noise_m`` [m] per sample through the same (linear, its gains fixed by ``rails``)
+    smoother. The smoothed rails' error is this plus the part of the rails the smoother
+    removes, small where the survey is well above its error. For propagating the survey's
+    error to what is computed from the rails (``tuning.fit``'s input-error covariance).
+
+    Returns:
+        (n_draws, 2, N) [m]: left and right rail of each draw.
+    """
+    gl, gr = _survey_gains(rails, noise_m, half_width)
+    rng = np.random.default_rng(seed)
+    e = rng.normal(size=(int(n_draws), 2, rails.n)) * float(noise_m)
+    return np.stack([np.stack([_smooth(d[0], gl), _smooth(d[1], gr)]) for d in e])
+
+
 def realise(spectra, key, length_m: float, ds_m: float, band) -> RailIrregularity:
     r"""A random pair of rails from one-sided spatial PSDs of alignment and gauge.
 
@@ -320,4 +417,5 @@ class Guideway(eqx.Module):
 #: The public name of :func:`realise` (``jt.realise_rails``).
 realise_rails = realise
 
-__all__ = ["RailIrregularity", "Guideway", "realise", "realise_rails"]
+__all__ = ["RailIrregularity", "Guideway", "realise", "realise_rails", "denoise_survey",
+           "survey_error_draws"]

@@ -13,7 +13,8 @@ conditions TOML (:mod:`tuning.measured`'s format), seeded:
   roll-off: the shape, not the level, of published guideway spectra) over the wavelength band
   ``rail_band_m``, with a survey of them that carries white survey error
   (``survey_noise_m``); the fitted model runs on the surveyed rails (the run's TOML names the
-  rails file), never the true ones;
+  rails file and states the survey's error, so the loader Wiener-smooths the survey:
+  :func:`jaxtrack.denoise_survey`), never the true ones;
 * **a different track smoothing**: the hidden track is the design track with its moving-average
   window ``true_smoothing_m`` (default 3 m) instead of the 2 m of the track file the model reads;
 * **a speed that varies**: ``v(s) = v0 (1 + a sin(2 pi s / L + phase))`` along the track, the
@@ -143,7 +144,8 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
               rails: bool = True, rail_level: float = 2e-8, rail_band_m=(3.0, 50.0),
               true_smoothing_m: float = 3.0, speed_variation: float = 0.05,
               n_pieces: int = 8, track=None, name: str | None = None,
-              survey_noise_m: float | None = 2e-5) -> dict[str, Any]:
+              survey_noise_m: float | None = 2e-5,
+              state_survey_noise: bool = True) -> dict[str, Any]:
     """Make one synthetic measured run from a hidden vehicle (see the module docstring).
 
     Args:
@@ -168,6 +170,10 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
             sample (``<name>_rails.csv``, named in the TOML: the fit runs on it); None: no
             survey (the fit runs on the design rails, docs/identification.md says what that
             does to the estimates).
+        state_survey_noise: the run's TOML states the survey's error (``survey_noise_m``, as
+            a survey's specification does), so that the loader Wiener-smooths the survey
+            (:func:`jaxtrack.denoise_survey`); False: the fit reads the survey as it is (the
+            errors-in-variables bias on C_g of docs/identification.md, section 7).
 
     Returns:
         ``{"csv": path or None, "toml": ..., "columns": {...}, "conditions": {...},
@@ -221,11 +227,14 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
                   "speed_history": {"time_s": ht.tolist(), "speed_m_s": hv.tolist()}}
     if survey is not None:
         conditions = {**conditions, "rails": f"{name}_rails.csv"}
+        if state_survey_noise:
+            conditions["survey_noise_m"] = float(survey_noise_m)
     truth = dict(seed=seed, v0_m_s=v0, hidden=hid, bias={c: float(b) for c, b in
                                                        zip(channels, bias, strict=True)},
                  noise={c: float(noise[c]) for c in channels}, sample_rate_hz=sample_rate_hz,
                  time_offset_s=time_offset_s, rails=rails, rail_level=rail_level,
                  rail_band_m=list(rail_band_m), survey_noise_m=survey_noise_m,
+                 state_survey_noise=state_survey_noise,
                  true_smoothing_m=true_smoothing_m,
                  design_smoothing_m=float(design.smoothing), speed_variation=speed_variation,
                  n_pieces=n_pieces, speed_phase_rad=phase, piece_speeds_m_s=speeds.tolist())
@@ -239,12 +248,19 @@ def field_run(out_dir: str | Path | None, seed: int = 0, *, v0: float = 15.0,
         if survey is not None:
             jt.write_csv(d / f"{name}_rails.csv", survey)
         jt.write_json(d / f"{name}_truth.json", truth)
+    # the run as the loader reads it from the files (the survey smoothed where its error is
+    # stated)
+    surveyed, stated, raw = None, None, None
+    if survey is not None:
+        surveyed = jt.RailIrregularity.from_arrays(survey["station_m"], survey["left_m"],
+                                                   survey["right_m"])
+        if state_survey_noise:
+            stated, raw = float(survey_noise_m), surveyed
+            surveyed = jt.denoise_survey(surveyed, stated)
     out["run"] = MeasuredRun(
         name, "station", station, t_meas, {c: meas[:, i] for i, c in enumerate(channels)},
         design, float(np.trapezoid(hv, ht) / (ht[-1] - ht[0])), (ht, hv), 0.0, base,
-        None if survey is None else jt.RailIrregularity.from_arrays(
-            survey["station_m"], survey["left_m"], survey["right_m"]), {},
-        f"<fieldtest seed {seed}>")
+        surveyed, {}, f"<fieldtest seed {seed}>", stated, raw)
     return out
 
 

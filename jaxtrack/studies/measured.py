@@ -15,6 +15,9 @@ Format (docs/identification.md, "A measured run"):
       track = "track.toml"          # a jaxtrack track file (relative to the TOML)
       vehicle = "vehicle.toml"      # optional: the starting vehicle (default: the paper's)
       rails = "rails.csv"           # optional: surveyed rails (station_m, left_m, right_m)
+      survey_noise_m = 2e-5         # optional, with rails: the survey's white error (1 sigma
+                                    # per sample) [m]; the rails are then Wiener-smoothed
+                                    # (jaxtrack.denoise_survey) before the model reads them
       speed_m_s = 15.0              # a constant speed, or instead:
       [speed_history]               # a measured speed history (piecewise linear)
       time_s = [0.0, 2.0, 4.0]
@@ -124,9 +127,14 @@ class MeasuredRun:
         speed_history: ``(time_s, speed_m_s)`` arrays, or None for a constant speed.
         s0: the station of the C.G. at time 0 [m] (where the model starts, from rest).
         vehicle: the starting vehicle (:class:`jaxtrack.VehicleParams`).
-        rails: surveyed rails (``jt.RailIrregularity``) or None.
+        rails: surveyed rails (``jt.RailIrregularity``) or None; with ``survey_noise_m``, the
+            survey after :func:`jaxtrack.denoise_survey`.
         noise: ``{channel: sigma}`` given in the TOML ([unit of the channel]); others estimated.
         source: the CSV path (for messages).
+        survey_noise_m: the survey error the rails were smoothed for [m], or None (the survey
+            as it is, or no survey).
+        survey: the survey as read, before the smoothing (with ``survey_noise_m``; the fit
+            propagates the survey's error through the same smoother: ``tuning.fit``).
     """
 
     name: str
@@ -142,6 +150,8 @@ class MeasuredRun:
     rails: Any = None
     noise: dict[str, float] = field(default_factory=dict)
     source: str = "<run>"
+    survey_noise_m: float | None = None
+    survey: Any = None
 
     @property
     def duration(self) -> float:
@@ -294,8 +304,8 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
                          "...; docs/identification.md)") from None
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{src}: not valid TOML ({e})") from None
-    known = {"track", "vehicle", "rails", "speed_m_s", "speed_history", "start", "noise",
-             "name", "notes"}
+    known = {"track", "vehicle", "rails", "survey_noise_m", "speed_m_s", "speed_history",
+             "start", "noise", "name", "notes"}
     for k in cond:
         if k not in known:
             raise ValueError(f"{src}: unknown key {k!r}; known keys: {', '.join(sorted(known))}")
@@ -308,6 +318,17 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
     rails = None
     if "rails" in cond:
         rails = load_rails(_resolve(base, cond["rails"], "rails", src))
+    survey_noise, survey = cond.get("survey_noise_m"), None
+    if survey_noise is not None:
+        if rails is None:
+            raise ValueError(f"{src}: survey_noise_m = {survey_noise!r} m is given but no "
+                             "rails (the survey it describes)")
+        if isinstance(survey_noise, bool) or not isinstance(survey_noise, int | float) or not (
+                math.isfinite(survey_noise) and survey_noise > 0):
+            raise ValueError(f"{src}: survey_noise_m = {survey_noise!r} m must be a positive "
+                             "number (the survey error's standard deviation per sample)")
+        survey_noise, survey = float(survey_noise), rails
+        rails = jt.denoise_survey(rails, survey_noise)
     start = cond.get("start", {})
     if not isinstance(start, dict) or set(start) - {"station_m"}:
         raise ValueError(f"{src}: [start] takes station_m [m] only, got {start!r}")
@@ -366,7 +387,8 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
                          f"start station {s0} m of {src} (the model starts there, from rest)")
     return MeasuredRun(cond.get("name", path.stem), axis, np.asarray(station, float),
                        np.asarray(time, float), channels, track, speed, history, s0, vehicle,
-                       rails, {k: float(v) for k, v in noise.items()}, str(path))
+                       rails, {k: float(v) for k, v in noise.items()}, str(path),
+                       survey_noise, survey)
 
 
 def station_of_time(t, speed: float, history=None) -> np.ndarray:
