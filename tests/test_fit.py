@@ -107,6 +107,9 @@ def test_bad_input_through_the_command_line(tmp_path, capsys):
     assert main(["identify", "--run", str(tmp_path / "r.csv"), "--fit", "K_g,contact_width",
                  "--out", str(tmp_path / "o")]) == 2
     assert "'contact_width'" in capsys.readouterr().err
+    assert main(["identify", "--run", str(tmp_path / "r.csv"), "--fit", "K_g",
+                 "--survey-draws", "-1", "--out", str(tmp_path / "o")]) == 2
+    assert "--survey-draws -1: must be 0 (none) or more" in capsys.readouterr().err
     assert not (tmp_path / "o" / "vehicle.toml").exists()
 
 
@@ -290,35 +293,37 @@ def test_survey_error_step_is_a_refit():
 @pytest.fixture(scope="module")
 def coverage():
     """The coverage study over N_COVERAGE seeds (JAXTRACK_COVERAGE_SEEDS, default 12), the
-    model following the run's speed history and the track's smoothing window fitted."""
+    model following the run's speed history, the track's smoothing window fitted, the rail
+    survey Wiener-smoothed for its stated error and that error propagated to the estimates."""
     return F.coverage_study(range(N_COVERAGE), fit_smoothing=True)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("field", [
-    "K_g",
-    pytest.param("C_g", marks=pytest.mark.xfail(
-        reason="known defect: the rail survey's white error (0.02 mm per 0.25 m sample) in the "
-               "model's input biases C_g low (errors-in-variables: measured 3 of 12 covered, "
-               "errors -0.6 to -5 %, all negative; 5 of 6 with a survey error of 1e-9 m): "
-               "docs/identification.md, sections 6 and 7", strict=True))])
+@pytest.mark.parametrize("field", ["K_g", "C_g", "K_alpha"])
 def test_coverage_over_seeds_of_the_field_test(coverage, field):
     """The field test with every mismatch (irregular rails known through a noisy survey, track
     smoothing 3 m against the file's 2 m (fitted), +-5 % speed variation (followed), noise,
-    biases, 200 Hz): the HAC 95 % intervals contain the hidden value in about 95 % of the fits
-    (binomial spread sqrt(n 0.95 0.05)). (The i.i.d. intervals no longer under-cover K_g and
-    K_alpha here: what coloured the residuals was mostly the mean-speed model, section 6.)"""
+    biases, 200 Hz): the reported 95 % intervals (HAC plus the survey's error) contain the
+    hidden value in about 95 % of the fits (binomial spread sqrt(n 0.95 0.05)). K_alpha is
+    covered because the model follows the speed history (one rollout at the mean speed covered
+    it 2 of 6 times), C_g because the survey is smoothed and its error propagated
+    (docs/identification.md, section 6)."""
     c = coverage
     assert c["hac"][field] >= c["expected"] - 3 * c["binomial_sd"] - 1, c["hac"]
 
 
 @pytest.mark.slow
-def test_coverage_of_k_alpha_with_varying_speed(coverage):
-    """K_alpha under the +-5 % speed variation: covered now that the model follows the speed
-    history in constant-speed pieces (one rollout at the mean speed covered it 2 of 6 times,
-    its errors following the speed at the curve entry: docs/identification.md, section 6)."""
-    c = coverage
-    assert c["hac"]["K_alpha"] >= c["expected"] - 3 * c["binomial_sd"] - 1, c["hac"]
+def test_a_survey_read_as_it_is_biases_the_damping_low(coverage):
+    """Errors in variables: the same field tests, the survey's error not stated (so the fit
+    reads the survey as it is, white error and all) and not propagated: C_g comes out low on
+    nearly every seed and its intervals under-cover, while the smoothed fit (the fixture) has
+    no such bias."""
+    raw = F.coverage_study(range(N_COVERAGE), fit_smoothing=True, state_survey_noise=False,
+                           survey_draws=0)
+    z_raw = np.array([r["z_error"]["C_g"] for r in raw["records"]])
+    z = np.array([r["z_error"]["C_g"] for r in coverage["records"]])
+    assert z_raw.mean() < -1.5 and raw["hac"]["C_g"] <= raw["expected"] - 3 * raw["binomial_sd"]
+    assert abs(z.mean()) < 3 / math.sqrt(len(z)), z
 
 
 @pytest.mark.slow
@@ -335,6 +340,8 @@ def test_command_line_end_to_end(tmp_path, capsys):
                  "--bias", "--out", str(out)]) == 0
     cap = capsys.readouterr()
     assert "LM step" in cap.err and "K_alpha" in cap.out
+    # the run's TOML states the survey's error: smoothed, and propagated by 32 draws
+    assert "the survey's error, draw 32 of 32" in cap.err and "HAC+survey" in cap.out
     for f in ("vehicle.toml", "result.json", "parameters.csv", "correlation.csv", "history.csv",
               f"residuals_{made['conditions']['name']}.csv", "fit_time_histories.png",
               "residual_diagnostics.png", "iterations.png", "correlation.png"):
@@ -346,3 +353,8 @@ def test_command_line_end_to_end(tmp_path, capsys):
     for k in ("K_g", "C_g", "K_alpha"):
         assert float(getattr(v, k)) == pytest.approx(res["values"][k], rel=1e-12)
         assert res["ci95"][k][0] < res["values"][k] < res["ci95"][k][1]
+        assert res["se"][k] == pytest.approx(math.hypot(res["se_hac"][k], res["se_survey"][k]),
+                                             rel=1e-9)
+        assert res["se_survey"][k] > 0
+    header = (out / "parameters.csv").read_text().splitlines()[0]
+    assert header == "name,value,se,se_hac,se_survey,se_iid,ci95_low,ci95_high,identified"

@@ -101,6 +101,13 @@ def test_irregularity_option_syntax():
                  "band": (2.0, 120.0), "ds": 0.2}
     assert irregularity.parse_spec("psd:german_low")["band"] == (3.0, 150.0)
     assert irregularity.parse_spec("rails.csv")["kind"] == "survey"
+    assert irregularity.parse_spec("rails.csv")["noise_mm"] is None
+    assert irregularity.parse_spec("rails.csv,noise_mm=0.02")["noise_mm"] == 0.02
+    for spec, words in (("rails.csv,noise_mm=-1", "noise_mm = '-1' mm must be a positive"),
+                        ("rails.csv,noise_mm=x", "noise_mm = 'x' mm must be a positive"),
+                        ("rails.csv,seed=3", "unknown item 'seed=3' after the survey file")):
+        with pytest.raises(ValueError, match=words):
+            irregularity.parse_spec(spec)
     for spec, words in (("psd:german_low,seed=x", "seed = 'x': must be an integer"),
                         ("psd:german_low,band=3", "band = '3': must be two wavelengths"),
                         ("psd:german_low,speed=3", "unknown item 'speed'"),

@@ -1,5 +1,6 @@
 """``jaxtrack identify``: fit vehicle parameters to measured runs (least squares through the
-rollout), with HAC error bars, identifiability and residual figures.
+rollout), with HAC error bars (plus the rail survey's error where a run states it),
+identifiability and residual figures.
 
 ``jaxtrack identify --run run.csv --fit K_g,C_g,K_alpha --out DIR`` (``--run`` repeatable: runs
 at several speeds are fitted together) reads each run's CSV and its conditions TOML
@@ -55,6 +56,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                    help="the model's save interval [s] (default 0.01)")
     p.add_argument("--bandwidth", type=float, default=None, metavar="LAGS",
                    help="Newey-West lag window in samples (default: Andrews' AR(1) plug-in)")
+    p.add_argument("--survey-draws", type=int, default=None, metavar="N",
+                   help="draws of the rail survey's stated error (survey_noise_m in a run's "
+                        "TOML) propagated to the standard errors (default 32; 0: HAC alone)")
     p.set_defaults(func=run)
     return p
 
@@ -87,6 +91,8 @@ def run(args: argparse.Namespace) -> int:
         if k not in fit:
             raise ValueError(f"--start {k}: not among the fitted fields --fit {','.join(fit)}")
     _args.positive("--dt-model", args.dt_model, "s")
+    if args.survey_draws is not None and args.survey_draws < 0:
+        raise ValueError(f"--survey-draws {args.survey_draws}: must be 0 (none) or more")
     if args.max_steps < 1:
         raise ValueError(f"--max-steps {args.max_steps}: must be at least 1")
     runs = [_args.load("--run", load_run, p) for p in args.run]
@@ -104,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
                        fit_smoothing=args.fit_smoothing,
                        transform="sigmoid" if args.bounded else "log", start=start,
                        max_steps=args.max_steps, dt_model=args.dt_model,
-                       bandwidth=args.bandwidth, progress=sys.stderr)
+                       bandwidth=args.bandwidth, progress=sys.stderr,
+                       **({} if args.survey_draws is None else
+                          {"survey_draws": args.survey_draws}))
         jt.write_text(out / "vehicle.toml", rep["vehicle"].to_toml())
         jt.write_json(out / "result.json", report_json(rep))
         params = {"value": [], "se": [], "se_hac": [], "se_survey": [], "se_iid": [],

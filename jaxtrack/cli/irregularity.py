@@ -5,12 +5,14 @@ Not a sub-command: ``jaxtrack/cli/simulate.py`` calls :func:`add_arguments`,
 line")::
 
     --irregularity psd:NAME[:CLASS][,seed=N][,band=LMIN-LMAX][,ds=DS]
-    --irregularity FILE.csv            (a survey: station_m,left_mm,right_mm)
+    --irregularity FILE.csv[,noise_mm=SIGMA]   (a survey: station_m,left_mm,right_mm)
 
 ``NAME[:CLASS]``: a spectrum of :func:`jaxtrack.rail_spectrum` (``german:low``,
 ``german_high``); ``seed`` the integer of ``jax.random.key`` (default 0); ``band`` the
 wavelength band in m (default 3-150, EN 13848-1 D1-D3); ``ds`` the station step of the
-realised rails in m (default 0.25; ``band``'s LMIN must be >= 2 ds). The realisation covers the
+realised rails in m (default 0.25; ``band``'s LMIN must be >= 2 ds); a survey's ``noise_mm``
+its stated white error per sample [mm]: the survey is then Wiener-smoothed
+(:func:`jaxtrack.denoise_survey`) before the run reads it. The realisation covers the
 track and ``MARGIN_M`` beyond each end, so that every guiding tire (up to l_x + l_g from the
 C.G.) reads realised rail over the whole run.
 """
@@ -33,7 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="irregular guide rails: 'psd:NAME[:CLASS][,seed=N][,band=LMIN-LMAX]"
                         "[,ds=DS]' (e.g. psd:german:low,seed=3,band=3-150; one-sided ORE B176 "
                         "spectra, band in m, ds [m] the rail grid step, default 0.25) or a "
-                        "survey CSV with columns station_m,left_mm,right_mm (docs/guideway.md)")
+                        "survey CSV with columns station_m,left_mm,right_mm, optionally "
+                        "',noise_mm=SIGMA' (its white error per sample [mm]: the survey is "
+                        "Wiener-smoothed for it) (docs/guideway.md)")
 
 
 def parse_spec(spec: str) -> dict[str, Any]:
@@ -42,7 +46,22 @@ def parse_spec(spec: str) -> dict[str, Any]:
     from jaxtrack.model.spectra import DEFAULT_BAND
 
     if not spec.startswith("psd:"):
-        return {"kind": "survey", "path": Path(spec)}
+        path, *items = spec.split(",")
+        out = {"kind": "survey", "path": Path(path), "noise_mm": None}
+        for item in items:
+            key, eq, value = item.partition("=")
+            if key.strip() != "noise_mm" or not eq:
+                raise ValueError(f"{OPTION} {spec}: unknown item {item!r} after the survey "
+                                 "file; expected noise_mm=SIGMA (its white error [mm])")
+            try:
+                noise = float(value)
+            except ValueError:
+                noise = float("nan")
+            if not (noise > 0 and noise < float("inf")):
+                raise ValueError(f"{OPTION} {spec}: noise_mm = {value!r} mm must be a positive "
+                                 "number (the survey's white error per sample)")
+            out["noise_mm"] = noise
+        return out
     head, *items = spec[4:].split(",")
     name, _, quality = head.partition(":")
     out: dict[str, Any] = {"kind": "psd", "name": name, "quality": quality or None, "seed": 0,
@@ -124,8 +143,14 @@ def guideway(args: argparse.Namespace, track) -> tuple[Any, dict[str, Any] | Non
     p = parse_spec(spec)
     if p["kind"] == "survey":
         rails = _args.load(OPTION, rail_io.load_survey, p["path"])
+        if p["noise_mm"] is not None:
+            try:
+                rails = jt.denoise_survey(rails, p["noise_mm"] * 1e-3)
+            except ValueError as e:
+                raise ValueError(f"{OPTION} {spec}: {e}") from None
         left, right = np.asarray(rails.left), np.asarray(rails.right)
         info = {"source": "survey", "file": str(p["path"]), "ds_m": float(rails.ds),
+                "survey_noise_m": None if p["noise_mm"] is None else p["noise_mm"] * 1e-3,
                 "stations_m": [float(rails.s_start),
                                float(rails.s_start) + float(rails.ds) * (left.size - 1)],
                 "alignment_rms_m": float(np.std(0.5 * (left + right))),
