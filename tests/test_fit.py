@@ -159,6 +159,44 @@ def clean_run():
 
 
 @pytest.mark.slow
+def test_an_accelerometer_ahead_of_the_cg_reads_the_yaw_acceleration(clean_run):
+    """[sensor_x_m] lat_accel_body_m_s2 = 3: the fit's model of that channel is what
+    jaxtrack.point_lateral_acceleration gives 3 m ahead on jaxtrack.simulate's run (an
+    independent path: the comfort module's formula on simulate's loads), to 0.5 % RMS and 5 %
+    at worst of the lever term (the worst: at the transition's start, where the fit's 10 ms
+    save grid interpolates across the cant acceleration's step, as at the C.G.), which the
+    C.G. reading misses by its whole size."""
+    import dataclasses
+
+    from jaxtrack.studies import fieldtest
+
+    x = 3.0
+    v = 15.0
+    veh = jt.VehicleParams.paper()
+    track = fieldtest.field_track(2.0)
+    t1 = float(clean_run.station[-1]) / v
+    traj = jt.simulate(veh, track, v, t1=t1, dt_save=0.01)
+    a_x = np.asarray(jt.point_lateral_acceleration(traj.loads, veh, x))
+    a_0 = np.asarray(jt.point_lateral_acceleration(traj.loads, veh, 0.0))
+    st = v * np.asarray(traj.t)
+    run = dataclasses.replace(
+        clean_run, station=st, time=np.asarray(traj.t),
+        channels={"lat_accel_body_m_s2": a_x}, speed=v, speed_history=None,
+        sensor_x={"lat_accel_body_m_s2": x})
+    pb, z0, _ = F.build_problem([run], "K_g")
+    pred = np.asarray(F.predictions(jnp.asarray(z0), pb)[0][0])[0, :st.size, 0]
+    lever = np.abs(a_x - a_0).max()
+    assert lever > 0.05  # m/s^2: the curve entry's yaw acceleration times 3 m
+    for got, want in ((pred, a_x), (None, a_0)):
+        if got is None:
+            pb0, _, _ = F.build_problem([dataclasses.replace(run, sensor_x={})], "K_g")
+            got = np.asarray(F.predictions(jnp.asarray(z0), pb0)[0][0])[0, :st.size, 0]
+        assert np.sqrt(np.mean((got - want) ** 2)) < 0.005 * lever
+        assert np.abs(got - want).max() < 0.05 * lever
+    assert np.abs(got - a_x).max() > 0.9 * lever
+
+
+@pytest.mark.slow
 def test_jacobian_matches_finite_differences_and_k_stop_unidentified(clean_run):
     pb, z0, info = F.build_problem([clean_run], "K_g,C_g,K_alpha,K_stop", fit_offset=True,
                                    dt_model=0.02)

@@ -97,10 +97,30 @@ def test_bad_csv(tmp_path, header, rows, match):
      r"speed_history.time_s\[1\] = 0.0 s does not increase"),
     ('track = "track.toml"\nspeed_m_s = 10.0\nsurvey_noise_m = 2e-5\n',
      r"survey_noise_m = 2e-05 m is given but no rails"),
+    ('track = "track.toml"\nspeed_m_s = 10.0\n[sensor_x_m]\nyaw_rate_body_rad_s = 1.0\n',
+     r"sensor_x_m.yaw_rate_body_rad_s: only lat_accel_body_m_s2 is read where its sensor sits"),
+    ('track = "track.toml"\nspeed_m_s = 10.0\n[sensor_x_m]\nlat_accel_body_m_s2 = 1.0\n',
+     r"sensor_x_m.lat_accel_body_m_s2: not a measured column of run.csv"),
+    ('track = "track.toml"\nspeed_m_s = 10.0\nsensor_x_m = 2.0\n',
+     r"sensor_x_m must be a table of channel = position \[m\]"),
 ])
 def test_bad_conditions(tmp_path, toml, match):
     csv = _write(tmp_path, ["time_s", "y_body_m"], [(0, 0), (1, 0), (2, 0)], toml=toml)
     with pytest.raises(ValueError, match=match):
+        M.load_run(csv)
+
+
+def test_sensor_position_is_read(tmp_path):
+    rows = [(0, 0, 0), (1, 0, 0.1), (2, 0, 0.2)]
+    csv = _write(tmp_path, ["time_s", "y_body_m", "lat_accel_body_m_s2"], rows,
+                 toml='track = "track.toml"\nspeed_m_s = 10.0\n[sensor_x_m]\n'
+                      'lat_accel_body_m_s2 = -2.5\n')
+    assert M.load_run(csv).sensor_x == {"lat_accel_body_m_s2": -2.5}
+    csv = _write(tmp_path, ["time_s", "y_body_m", "lat_accel_body_m_s2"], rows,
+                 toml='track = "track.toml"\nspeed_m_s = 10.0\n[sensor_x_m]\n'
+                      'lat_accel_body_m_s2 = "front"\n')
+    with pytest.raises(ValueError, match=r"sensor_x_m.lat_accel_body_m_s2 = 'front' m must be a "
+                                         r"number"):
         M.load_run(csv)
 
 

@@ -60,7 +60,8 @@ class _Observe(eqx.Module):
 
     def __call__(self, L, a, y):
         v = channel_values(L, a, y, 0.0, self.direction)  # + v kappa added after the rollout
-        return jnp.stack([v[n] for n in self.names]), L.curvature
+        # the body's yaw moment: an accelerometer ahead of the C.G. (added after the rollout)
+        return jnp.stack([v[n] for n in self.names]), L.curvature, L.body_moment
 
 
 class Group(eqx.Module):
@@ -80,6 +81,7 @@ class Group(eqx.Module):
     piece_v: Any  # (R, P) its speed [m/s]
     piece_t: Any  # (R, P) its duration [s]
     v_model: Any  # (R, n) the model's speed at each sample (its piece's) [m/s]
+    sensor_x: Any  # (R, C) where each channel's accelerometer sits, ahead of the C.G. [m]
     n_save: int = eqx.field(static=True)  # saves per piece
     substeps: int = eqx.field(static=True)
     observe: _Observe = eqx.field(static=True)
@@ -135,18 +137,23 @@ def _offset(z, pb: Problem):
     return dt, ds
 
 
-def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None):
+def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None,
+                    x_lat=None):
     """The model over the run's constant-speed pieces, the state carried from one piece's end
     to the next's start: ``(stations (m,), outputs (m, C), ok)`` (outputs with the yaw rate's
-    kinematic part ``v kappa`` at the piece's speed)."""
+    kinematic part ``v kappa`` at the piece's speed; ``x_lat`` (C,): an accelerometer
+    ``x_lat`` [m] ahead of the C.G. adds ``x_lat M_b / J_bz``, the body's absolute yaw
+    acceleration times the lever)."""
     settings = jt.SolverSettings(substeps=g.substeps)
 
     def piece(y, xs):
         v, s0, t1, table = xs
         r = jt.rollout(jt.Model(vehicle, track, v, s0), t1, g.n_save, settings, y0=y,
                        observe=g.observe, table=table)
-        vals, kappa = r.observed
+        vals, kappa, moment = r.observed
         vals = vals + abs_yaw[None, :] * v * kappa[:, None]
+        if x_lat is not None:
+            vals = vals + x_lat[None, :] * (moment / vehicle.J_bz)[:, None]
         return r.ys[-1], (s0 + v * r.ts, vals, r.ok)
 
     if ps0.shape[0] == 1:  # one constant speed: a single rollout from rest
@@ -161,9 +168,11 @@ def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None)
 
 
 def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_model, offsets,
-                 abs_yaw, lat, tables=None):
+                 abs_yaw, lat, tables=None, sensor_x=None):
     dt, ds = offsets
-    s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw, tables)
+    x_lat = None if sensor_x is None else sensor_x * lat
+    s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw, tables,
+                                        x_lat)
     pred = jax.vmap(lambda col: jnp.interp(station - v_model * dt - ds, s_model, col),
                     in_axes=1, out_axes=1)(vals)
     # the kinematic parts at the sample's own speed where it differs from the model's (the
@@ -174,6 +183,8 @@ def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_mode
     pred = pred + (abs_yaw[None, :] * (dv * ti.curvature)[:, None]
                    + lat[None, :] * ((v_local**2 - v_model**2) * ti.curvature
                                      * jnp.cos(ti.cant))[:, None])
+    if x_lat is not None:  # an accelerometer ahead: its part x v^2 kappa' of the yaw term
+        pred = pred + x_lat[None, :] * ((v_local**2 - v_model**2) * ti.dcurvature_ds)[:, None]
     return pred, ok
 
 
@@ -186,10 +197,10 @@ def predictions(z, pb: Problem):
     for g in pb.groups:
         track = _with_smoothing(g.track, fs) if pb.fit_smoothing else g.track
         pred, ok = jax.vmap(
-            lambda tr, ps0, pv, pt, st, vl, vm, tb, g=g: _predict_run(
-                vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat, tb))(
+            lambda tr, ps0, pv, pt, st, vl, vm, tb, sx, g=g: _predict_run(
+                vehicle, g, tr, ps0, pv, pt, st, vl, vm, dt, pb.abs_yaw, pb.lat, tb, sx))(
             track, g.piece_s0, g.piece_v, g.piece_t, g.station, g.v_local, g.v_model,
-            g.tables)
+            g.tables, g.sensor_x)
         out.append((pred, ok))
     return out
 
@@ -422,7 +433,9 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                             f([r.duration for r in rs]),
                             f(station), f(values), f(mask), f(sig),
                             jnp.asarray(n_bias0 + C * np.arange(len(rs))), f(v_local),
-                            f(ps0), f(pv), f(pt), f(v_model), n_save, sub,
+                            f(ps0), f(pv), f(pt), f(v_model),
+                            f([[getattr(r, "sensor_x", {}).get(c, 0.0) for c in names]
+                               for r in rs]), n_save, sub,
                             _Observe(names, direction)))
         if not fit_smoothing and not fmap.moves_readings:
             groups[-1] = _with_tables(groups[-1], vehicle)

@@ -26,6 +26,8 @@ Format (docs/identification.md, "A measured run"):
       station_m = 0.0               # station of the body C.G. at time_s = 0 [m]
       [noise]                       # optional: the sensors' standard deviations (weights)
       guide_force_front_inner_N = 20.0
+      [sensor_x_m]                  # optional: where a body sensor sits, ahead of the C.G.
+      lat_accel_body_m_s2 = 2.5     # [m] (the accelerometer; default 0: at the C.G.)
 
 The fitted model runs at one constant speed per run (the rollout's speed is a constant): a run
 with a speed history is fitted in station, at its mean speed (distance over time), its time
@@ -47,6 +49,8 @@ import numpy as np
 import jaxtrack as jt
 
 AXES = {"time_s": "s", "station_m": "m"}
+#: The channels whose reading depends on where on the body the sensor sits (``[sensor_x_m]``).
+POSITIONED = ("lat_accel_body_m_s2",)
 #: Columns that describe the run rather than a sensor (never fitted).
 CONDITION_COLUMNS = ("t_s", "s_m", "curvature_1_m", "cant_rad")
 
@@ -135,6 +139,9 @@ class MeasuredRun:
             as it is, or no survey).
         survey: the survey as read, before the smoothing (with ``survey_noise_m``; the fit
             propagates the survey's error through the same smoother: ``tuning.fit``).
+        sensor_x: ``{channel: x}``, where a body sensor sits, ``x`` [m] ahead of the C.G.
+            (:data:`POSITIONED` channels; absent: at the C.G.). An accelerometer there reads
+            ``F_b / m_b + x M_b / J_bz`` (:func:`jaxtrack.point_lateral_acceleration`).
     """
 
     name: str
@@ -152,6 +159,7 @@ class MeasuredRun:
     source: str = "<run>"
     survey_noise_m: float | None = None
     survey: Any = None
+    sensor_x: dict[str, float] = field(default_factory=dict)
 
     @property
     def duration(self) -> float:
@@ -305,7 +313,7 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
     except tomllib.TOMLDecodeError as e:
         raise ValueError(f"{src}: not valid TOML ({e})") from None
     known = {"track", "vehicle", "rails", "survey_noise_m", "speed_m_s", "speed_history",
-             "start", "noise", "name", "notes"}
+             "start", "noise", "sensor_x_m", "name", "notes"}
     for k in cond:
         if k not in known:
             raise ValueError(f"{src}: unknown key {k!r}; known keys: {', '.join(sorted(known))}")
@@ -371,6 +379,21 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
         if isinstance(v, bool) or not isinstance(v, int | float) or not (
                 math.isfinite(v) and v > 0):
             raise ValueError(f"{src}: noise.{k} = {v!r} {unit_of(k)} must be positive")
+    sensor_x = cond.get("sensor_x_m", {})
+    if not isinstance(sensor_x, dict):
+        raise ValueError(f"{src}: sensor_x_m must be a table of channel = position [m], got "
+                         f"{sensor_x!r}")
+    for k, v in sensor_x.items():
+        if k not in POSITIONED:
+            raise ValueError(f"{src}: sensor_x_m.{k}: only {', '.join(POSITIONED)} is read "
+                             "where its sensor sits (a yaw rate is the same all over the rigid "
+                             "body, a guide force is its spring's, the body's lateral "
+                             "displacement is the C.G.'s)")
+        if k not in cols:
+            raise ValueError(f"{src}: sensor_x_m.{k}: not a measured column of {path.name}")
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"{src}: sensor_x_m.{k} = {v!r} m must be a number (the "
+                             "sensor's position ahead of the body C.G.)")
     channels = {k: v for k, v in cols.items() if k not in AXES and k != "speed_m_s"}
     if "station_m" in cols:
         station = cols["station_m"]
@@ -388,7 +411,7 @@ def load_run(path: str | Path, conditions: str | Path | None = None) -> Measured
     return MeasuredRun(cond.get("name", path.stem), axis, np.asarray(station, float),
                        np.asarray(time, float), channels, track, speed, history, s0, vehicle,
                        rails, {k: float(v) for k, v in noise.items()}, str(path),
-                       survey_noise, survey)
+                       survey_noise, survey, {k: float(v) for k, v in sensor_x.items()})
 
 
 def station_of_time(t, speed: float, history=None) -> np.ndarray:
@@ -457,6 +480,6 @@ def conditions_toml(cond: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["AXES", "CHANNELS", "MeasuredRun", "channel_names", "channel_values", "unit_of",
-           "read_run_csv", "load_run", "station_of_time", "load_rails", "write_run",
+__all__ = ["AXES", "CHANNELS", "POSITIONED", "MeasuredRun", "channel_names", "channel_values",
+           "unit_of", "read_run_csv", "load_run", "station_of_time", "load_rails", "write_run",
            "conditions_path", "conditions_toml"]
