@@ -190,6 +190,7 @@ def format_table(rep: dict[str, Any]) -> str:
     if survey:
         lines.append(f"- the rail survey's stated error, propagated by {rep['survey_draws']} "
                      "draws, is part of the standard errors: " + ", ".join(
-                         f"{n} {rep['se_survey'][n]:.3g}" for n in rep["fit"]) + " of them")
+                         f"{n} {rep['se_survey'][n]:.3g} {jt.FIELDS[n].unit}"
+                         for n in rep["fit"]) + " of them (in quadrature)")
     lines += [f"- {s}" for s in rep["statements"]]
     return "\n".join(lines)
