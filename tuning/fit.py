@@ -137,8 +137,7 @@ def _offset(z, pb: Problem):
     return dt, ds
 
 
-def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None,
-                    x_lat=None):
+def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables, x_lat):
     """The model over the run's constant-speed pieces, the state carried from one piece's end
     to the next's start: ``(stations (m,), outputs (m, C), ok)`` (outputs with the yaw rate's
     kinematic part ``v kappa`` at the piece's speed; ``x_lat`` (C,): an accelerometer
@@ -151,9 +150,8 @@ def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None,
         r = jt.rollout(jt.Model(vehicle, track, v, s0), t1, g.n_save, settings, y0=y,
                        observe=g.observe, table=table)
         vals, kappa, moment = r.observed
-        vals = vals + abs_yaw[None, :] * v * kappa[:, None]
-        if x_lat is not None:
-            vals = vals + x_lat[None, :] * (moment / vehicle.J_bz)[:, None]
+        vals = (vals + abs_yaw[None, :] * v * kappa[:, None]
+                + x_lat[None, :] * (moment / vehicle.J_bz)[:, None])
         return r.ys[-1], (s0 + v * r.ts, vals, r.ok)
 
     if ps0.shape[0] == 1:  # one constant speed: a single rollout from rest
@@ -168,9 +166,9 @@ def _rollout_pieces(vehicle, g: Group, track, ps0, pv, pt, abs_yaw, tables=None,
 
 
 def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_model, offsets,
-                 abs_yaw, lat, tables=None, sensor_x=None):
+                 abs_yaw, lat, tables, sensor_x):
     dt, ds = offsets
-    x_lat = None if sensor_x is None else sensor_x * lat
+    x_lat = sensor_x * lat  # (C,): the accelerometer's lever, 0 for the other channels
     s_model, vals, ok = _rollout_pieces(vehicle, g, track, ps0, pv, pt, abs_yaw, tables,
                                         x_lat)
     pred = jax.vmap(lambda col: jnp.interp(station - v_model * dt - ds, s_model, col),
@@ -182,9 +180,9 @@ def _predict_run(vehicle, g: Group, track, ps0, pv, pt, station, v_local, v_mode
     dv = v_local - v_model
     pred = pred + (abs_yaw[None, :] * (dv * ti.curvature)[:, None]
                    + lat[None, :] * ((v_local**2 - v_model**2) * ti.curvature
-                                     * jnp.cos(ti.cant))[:, None])
-    if x_lat is not None:  # an accelerometer ahead: its part x v^2 kappa' of the yaw term
-        pred = pred + x_lat[None, :] * ((v_local**2 - v_model**2) * ti.dcurvature_ds)[:, None]
+                                     * jnp.cos(ti.cant))[:, None]
+                   # an accelerometer ahead: its part x v^2 kappa' of the yaw term
+                   + x_lat[None, :] * ((v_local**2 - v_model**2) * ti.dcurvature_ds)[:, None])
     return pred, ok
 
 
@@ -434,8 +432,8 @@ def build_problem(runs, fit, *, vehicle=None, fit_offset: bool = False,
                             f(station), f(values), f(mask), f(sig),
                             jnp.asarray(n_bias0 + C * np.arange(len(rs))), f(v_local),
                             f(ps0), f(pv), f(pt), f(v_model),
-                            f([[getattr(r, "sensor_x", {}).get(c, 0.0) for c in names]
-                               for r in rs]), n_save, sub,
+                            f([[r.sensor_x.get(c, 0.0) for c in names] for r in rs]),
+                            n_save, sub,
                             _Observe(names, direction)))
         if not fit_smoothing and not fmap.moves_readings:
             groups[-1] = _with_tables(groups[-1], vehicle)
@@ -648,9 +646,9 @@ def survey_covariance(z, pb: Problem, runs, order, n_draws: int = SURVEY_DRAWS,
     smoother) are added to the rails, and the estimate's change is one Gauss-Newton step from
     ``z`` on the moved rails, ``dz = -J_b^+ r_b(z)`` (the residuals and the Jacobian both on
     the moved rails: at the optimum ``J^T r = 0``, and the change of ``J^T r`` is
-    ``J^T dr + dJ^T r``, whose second term is not small where the residuals are not; a step
-    with the unmoved Jacobian missed C_g's change by 50 % on the field test, this one is within
-    a few percent of a full refit: ``tests/test_fit.py``). The covariance is the draws' second
+    ``J^T dr + dJ^T r``, whose second term is not small where the residuals are not; on the
+    field test a step with the unmoved Jacobian got C_g's change wrong in sign, this one is
+    within 10 % of a full refit: ``tests/test_fit.py``). The covariance is the draws' second
     moment ``mean(dz dz^T)`` (their mean, the part of the survey error's effect that is a
     bias, is in it and is returned too). The HAC sandwich sees the same error only through
     the residuals of each run, where its response is correlated over the rails' longest
@@ -660,8 +658,7 @@ def survey_covariance(z, pb: Problem, runs, order, n_draws: int = SURVEY_DRAWS,
         ``(second_moment, mean)`` of ``dz`` over the draws, or None if no run states its
         survey's error (or ``n_draws`` is 0).
     """
-    idx = [i for i, r in enumerate(runs)
-           if getattr(r, "survey_noise_m", None) and getattr(r, "survey", None) is not None]
+    idx = [i for i, r in enumerate(runs) if r.survey_noise_m and r.survey is not None]
     if not idx or n_draws < 1:
         return None
     zj = jnp.asarray(z)

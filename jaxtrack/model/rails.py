@@ -215,28 +215,30 @@ class RailIrregularity(eqx.Module):
         return cls(0.0, ds_m, left_amplitude_m * shape, right_amplitude_m * shape)
 
 
-def _smooth(x: np.ndarray, gain: np.ndarray) -> np.ndarray:
-    """The linear smoother of :func:`denoise_survey` with its gains fixed: the linear trend
-    kept, the rest evenly extended (no jump where the FFT wraps) and filtered by ``gain``."""
-    n = x.size
-    k = np.arange(n)
+def _even_spectrum(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rfft, trend)``: the samples' linear trend, and the rfft of the rest evenly extended
+    (no jump where the FFT wraps)."""
+    k = np.arange(x.size)
     trend = np.polyval(np.polyfit(k, x, 1), k)
     r = x - trend
-    X = np.fft.rfft(np.concatenate([r, r[::-1]]))
-    return np.fft.irfft(gain * X, n=2 * n)[:n] + trend
+    return np.fft.rfft(np.concatenate([r, r[::-1]])), trend
+
+
+def _smooth(x: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """The linear smoother of :func:`denoise_survey` with its gains fixed: the linear trend
+    kept, the rest filtered by ``gain`` over the evenly extended record's rfft bins."""
+    X, trend = _even_spectrum(x)
+    return np.fft.irfft(gain * X, n=2 * x.size)[:x.size] + trend
 
 
 def _wiener_gain(x: np.ndarray, noise_m: float, half_width: int) -> np.ndarray:
     """One rail's Wiener gains (over the evenly extended record's rfft bins)."""
-    n = x.size
-    k = np.arange(n)
-    r = x - np.polyval(np.polyfit(k, x, 1), k)
-    P = np.abs(np.fft.rfft(np.concatenate([r, r[::-1]]))) ** 2
+    P = np.abs(_even_spectrum(x)[0]) ** 2
     # the periodogram averaged over 2 half_width + 1 neighbouring bins (Daniell), its ends
     # reflected; white error of variance sigma^2 has E|X_k|^2 = 2 n sigma^2 here
     pad = np.concatenate([P[half_width:0:-1], P, P[-2:-half_width - 2:-1]])
     Ps = np.convolve(pad, np.ones(2 * half_width + 1) / (2 * half_width + 1), mode="valid")
-    gain = np.clip(1.0 - 2 * n * noise_m**2 / np.maximum(Ps, 1e-300), 0.0, 1.0)
+    gain = np.clip(1.0 - 2 * x.size * noise_m**2 / np.maximum(Ps, 1e-300), 0.0, 1.0)
     gain[0] = 1.0  # the mean (zero after the detrend) is kept
     return gain
 

@@ -316,9 +316,11 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
     grid = jax.tree.map(lambda q: q[1:], table.grid)  # samples at t_0 .. t_N
     g_grid = G[1:]
 
-    def step(carry, xs, count=True):
+    def step(carry, xs):
         y, N_prev, e, est, nl, first = carry
         F_n, dF_n, sample, g_n = xs[:4]
+        # the flag of a step that counts (False: the end point's evaluation)
+        count = xs[4] if len(xs) > 4 else True
         f, L, acc = _evaluate(sample, y, m)
         N_n = f - A @ y - g_n
         N_prev = jnp.where(first, N_n, N_prev)
@@ -326,8 +328,6 @@ def integrate(m, t1, n_save: int, substeps: int, table: Table, observe, y0=None,
         y_new = E @ y + F_n + M1 @ N_n + dN
         e_new = E @ e + dF_n + dN
         est = jnp.maximum(est, jnp.max(jnp.abs(C_F @ e)))
-        if len(xs) > 4:  # the flag of a step that counts (not the end point's evaluation)
-            count = xs[4]
         nl = nl + (count & ~_linear_regime(L, y, m)).astype(int)
         return (y_new, N_n, e_new, est, nl, jnp.zeros((), bool)), (observe(L, acc, y), y)
 
