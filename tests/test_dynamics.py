@@ -4,6 +4,7 @@ Each sign test states the physical fact it checks; flipping the corresponding te
 jaxtrack/_dynamics.py, _tires.py or _guide.py makes it fail.
 """
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -29,11 +30,20 @@ def const_track(curvature=0.0, dcurv=0.0, cant=0.0, dcant=0.0, d2cant=0.0):
 
 
 def f(y, vehicle=VEH, speed=V, u=None, **track_inputs):
-    L = jt.loads(0.0, jnp.asarray(y), jnp.zeros(4) if u is None else jnp.asarray(u), vehicle,
-                 const_track(**track_inputs), speed, 0.0)
+    """(dx/dt, loads) of the plant at state ``y``, forces ``u``, on the constant track."""
+    inputs = dict.fromkeys(("curvature", "dcurv", "cant", "dcant", "d2cant"), 0.0)
+    inputs.update(track_inputs)  # all five, always: one compiled program for every call
+    return _f(jnp.asarray(y, float), vehicle, jnp.asarray(speed, float),
+              jnp.zeros(4) if u is None else jnp.asarray(u, float),
+              {k: jnp.asarray(x, float) for k, x in inputs.items()})
+
+
+@eqx.filter_jit  # (op by op, each of its operations would compile alone)
+def _f(y, vehicle, speed, u, track_inputs):
     from jaxtrack.model.dynamics import plant_derivative
 
-    return plant_derivative(jnp.asarray(y), L, vehicle, speed), L
+    L = jt.loads(0.0, y, u, vehicle, const_track(**track_inputs), speed, 0.0)
+    return plant_derivative(y, L, vehicle, speed), L
 
 
 @jax.jit

@@ -2,6 +2,7 @@
 
 import math
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -178,7 +179,7 @@ def test_channel_values_match_simulate_columns():
     rng = np.random.default_rng(0)
     y = jnp.asarray(rng.normal(size=20) * 1e-3)
     t = jnp.asarray(5.0)  # on the transition: curvature and cant nonzero
-    L, a = jt.outputs(t, y, model)
+    L, a = eqx.filter_jit(jt.outputs)(t, y, model)
     traj = jt.Trajectory(jnp.asarray([t]), y[None], type(L)(*[jnp.asarray(x)[None] for x in L]),
                          jnp.asarray(a)[None], speed)
     cols = traj.columns()

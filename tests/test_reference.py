@@ -24,10 +24,15 @@ def _field(y, m):
     return jt.vector_field(0.0, y, m)
 
 
+@eqx.filter_jit
+def _field_and_loads(y, m):
+    return jt.vector_field(0.0, y, m), jt.outputs(0.0, y, m)[0]
+
+
 def _state(y, controller, track):
     """(max |f| at y, loads at y) under ``controller`` on ``track``."""
-    m = jt.Model(VEH, track, V, 0.0, controller)
-    return float(jnp.abs(_field(y, m)).max()), jt.outputs(0.0, y, m)[0]
+    f, loads = _field_and_loads(y, jt.Model(VEH, track, V, 0.0, controller))
+    return float(jnp.abs(f).max()), loads
 
 
 @pytest.fixture(scope="module")

@@ -47,7 +47,7 @@ class _References(dict):
         speed, ctrl = key
         m = _model(speed, jt.paper_controller() if ctrl else None)
         t1 = jnp.asarray(float(SHORT.length) / speed)  # the whole track: 3 s and 5 s
-        self[key] = (m, t1, N_SAVE, _forces(jt.rollout(m, t1, N_SAVE, REF)))
+        self[key] = (m, t1, N_SAVE, _forces(_run(m, t1, REF, None)))
         return self[key]
 
 
@@ -127,7 +127,7 @@ def test_nonlinear_runs_meet_the_tolerance(name):
     veh, ctrl = _nonlinear_cases()[name]
     m = jt.Model(veh, SHORT, jnp.asarray(20.0), jnp.asarray(0.0), ctrl)
     t1, n_save = jnp.asarray(3.0), N_SAVE
-    ref = jt.rollout(m, t1, n_save, REF)
+    ref = _run(m, t1, REF, None)
     L = ref.observed[0]
     if name == "stop contact":
         assert np.max(np.abs(L.spring_deflection)) > veh.u_stop

@@ -3,6 +3,7 @@
 import functools
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -29,6 +30,10 @@ T1 = 8.0  # straight, the whole transition and 3.5 s of the arc
 N_SAVE = 801
 
 
+# jitted: run op by op, the vmapped outputs compile each of their operations alone
+_outputs = eqx.filter_jit(jax.vmap(jt.outputs, in_axes=(0, 0, None)))
+
+
 def run(settings):
     model = jt.Model(VEH, _track(), jnp.asarray(V), jnp.asarray(0.0))
     if settings.adaptive:
@@ -36,7 +41,7 @@ def run(settings):
     else:  # the exponential integrator held to its tolerance, as simulate does
         sol, _ = jt.rollout_to_tolerance(model, jnp.asarray(T1), N_SAVE, settings)
     assert bool(sol.ok) and int(sol.result) == 0
-    L, _ = jax.vmap(jt.outputs, in_axes=(0, 0, None))(sol.ts, sol.ys, model)
+    L, _ = _outputs(sol.ts, sol.ys, model)
     return np.asarray(sol.ys), np.asarray(L.spring_force), int(sol.num_steps)
 
 

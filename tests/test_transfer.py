@@ -39,11 +39,15 @@ def lin():
     return tr.linearize_io(VEH, V)
 
 
+@eqx.filter_jit
+def _outputs_and_field(y, m):
+    return jt.outputs(0.0, y, m), jt.vector_field(0.0, y, m)
+
+
 def _reference(y, u, k, th):
     """Named outputs of the nonlinear model at one instant, from the public API."""
-    m = Model(VEH, jt.ConstantTrack(k, th), jnp.asarray(V), 0.0, OpenLoop(u))
-    L, a = jt.outputs(0.0, y, m)
-    dy = jt.vector_field(0.0, y, m)
+    m = Model(VEH, jt.ConstantTrack(k, th), jnp.asarray(V), 0.0, OpenLoop(jnp.asarray(u)))
+    (L, a), dy = _outputs_and_field(y, m)
     return {
         "lat_accel_body_m_s2": a,
         # specific force at x: a_CG + x (absolute yaw acceleration; the frame's is 0 here)

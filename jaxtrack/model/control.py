@@ -221,11 +221,13 @@ def curving_forcing(curvature, cant, vehicle, speed):
     return dyn.plant_derivative(x0, L, vehicle, speed)
 
 
+@eqx.filter_jit
 def plant_jacobians(vehicle, speed):
     """``(A, B)``: the plant's ``df/dx`` (20, 20) and ``df/du`` (20, 4) at rest on straight
     track, by forward-mode AD of the equations of motion (the same matrices as
     :func:`~jaxtrack.linearize`, which also checks its inputs; tests/test_reference.py
-    compares them)."""
+    compares them). Compiled (an eager call would compile each operation of the Jacobian
+    alone)."""
     from jaxtrack.model import dynamics as dyn
 
     def f(xu):

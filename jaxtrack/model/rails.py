@@ -22,6 +22,7 @@ vehicle's length.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
@@ -37,6 +38,7 @@ _PAD = 3
 _PAD_PERIODIC = 12
 
 
+@functools.partial(jax.jit, static_argnames="periodic")
 def _bspline_coefficients(f, periodic=False):
     """Coefficients ``c`` of the uniform cubic B-spline through the samples ``f`` (padded with
     ``_PAD`` zeros each side, or ``_PAD_PERIODIC`` wrapped samples):
@@ -61,6 +63,18 @@ def _bspline_eval(c, u):
     inside = (idx >= 0) & (idx < c.shape[0])
     coef = jnp.where(inside, c[jnp.clip(idx, 0, c.shape[0] - 1)], 0.0)
     return jnp.sum(w * coef, axis=-1)
+
+
+@functools.partial(jax.jit, static_argnames="periodic")
+def _offsets(left_coef, right_coef, s_start, ds, s, periodic):
+    """``(left, right)`` at stations ``s`` of the splines with these coefficients (one compiled
+    program per shape: an eager call would otherwise compile each of its ~20 operations)."""
+    u = (s - s_start) / ds
+    if periodic:
+        u = jnp.mod(u, left_coef.shape[0] - 2 * _PAD_PERIODIC) + _PAD_PERIODIC
+    else:
+        u = u + _PAD
+    return _bspline_eval(left_coef, u), _bspline_eval(right_coef, u)
 
 
 class RailIrregularity(eqx.Module):
@@ -137,12 +151,8 @@ class RailIrregularity(eqx.Module):
 
     def offsets(self, s):
         """``(left, right)`` rail displacements [m] at stations ``s`` [m] (any shape)."""
-        u = (jnp.asarray(s, float) - self.s_start) / self.ds
-        if self.periodic:
-            u = jnp.mod(u, self.n) + _PAD_PERIODIC
-        else:
-            u = u + _PAD
-        return _bspline_eval(self.left_coef, u), _bspline_eval(self.right_coef, u)
+        return _offsets(self.left_coef, self.right_coef, self.s_start, self.ds,
+                        jnp.asarray(s, float), self.periodic)
 
     def alignment(self, s):
         """Mean lateral displacement of the two rails ``(left + right) / 2`` [m]."""
@@ -344,6 +354,20 @@ def realise(spectra, key, length_m: float, ds_m: float, band) -> RailIrregularit
                          f"{length_m} m (the longest wavelength the realisation holds)")
     n = int(round(length_m / ds_m))
     n += n % 2
+    # compiled once per spectrum and grid; a duck-typed spectrum that is neither a pytree of
+    # arrays nor hashable (a static argument must be) runs op by op instead
+    samples = _realised_samples
+    if not isinstance(spectra, eqx.Module):
+        try:
+            hash(spectra)
+        except TypeError:
+            samples = _realised_samples_eager
+    left, right = samples(spectra, key, n, float(ds_m), lam_min, lam_max)
+    return RailIrregularity(0.0, ds_m, left, right, periodic=True)
+
+
+def _realised_samples_eager(spectra, key, n, ds_m, lam_min, lam_max):
+    """The left and right samples of :func:`realise` (its grid: n, ds_m and the band)."""
     L = n * ds_m
     k = np.arange(n // 2 + 1)
     omega = 2 * np.pi * k / L
@@ -361,7 +385,10 @@ def realise(spectra, key, length_m: float, ds_m: float, band) -> RailIrregularit
     ka, kg = jax.random.split(key)
     a = one(getattr(spectra, "alignment", None), ka)
     g = one(getattr(spectra, "gauge", None), kg)
-    return RailIrregularity(0.0, ds_m, a + 0.5 * g, a - 0.5 * g, periodic=True)
+    return a + 0.5 * g, a - 0.5 * g
+
+
+_realised_samples = eqx.filter_jit(_realised_samples_eager)
 
 
 class Guideway(eqx.Module):
