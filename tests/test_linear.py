@@ -133,7 +133,7 @@ def test_linearize_under_jit_and_grad(full):
     A = jax.jit(lambda v: jt.linearize(v, V).A)(VEH)
     np.testing.assert_allclose(A, full.A, rtol=1e-14, atol=1e-12)
     # d A[1, 0] / d K_g: body lateral stiffness -4 K_g / m_b with the beams fixed
-    g = jax.grad(lambda k: jt.linearize(VEH.replace(K_g=k), V).A[1, 0])(VEH.K_g)
+    g = jax.jit(jax.grad(lambda k: jt.linearize(VEH.replace(K_g=k), V).A[1, 0]))(VEH.K_g)
     assert float(g) == pytest.approx(-4 / float(VEH.m_b), rel=1e-12)
 
 

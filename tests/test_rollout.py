@@ -5,6 +5,7 @@ on the guide-spring forces, passive at 12 and 20 m/s and active (the paper's pri
 """
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -91,7 +92,7 @@ def test_phi_functions_against_the_block_exponential():
     for k in range(3):
         M[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] = np.eye(n)
     E = sl.expm(M)
-    phis, ok = phi_functions(jnp.asarray(X), 3)
+    phis, ok = jax.jit(phi_functions, static_argnums=1)(jnp.asarray(X), 3)
     assert bool(ok)
     for k in range(4):
         ref = E[:n, k * n:(k + 1) * n]
