@@ -23,7 +23,11 @@ from jaxtrack.model.dynamics import Model, vector_field
 from jaxtrack.studies import sweep as _sweep
 
 ROOT = Path(__file__).resolve().parents[1]
-N_SAVE = 241  # 0.25 m of track per save interval (the paper run's default: 0.2 m)
+# 0.125 m of track per save interval (the paper run's default: 0.2 m): every member meets the
+# default 0.01 N on the ladder's first rung, one compiled program (at 0.25 m the short track's
+# 20 m cant ramp took 2 substeps, so simulate and each sweep compiled the first rung and the
+# second; the ladder's climb is tested in test_rollout.py and by the stiff members below)
+N_SAVE = 481
 SPEEDS = [15.0, 20.0]
 K_G = [200e3, 240e3]
 
@@ -132,8 +136,8 @@ def test_sweep_equals_single_simulate_runs(expo, track):
 
 def test_exponential_matches_adaptive(expo, adaptive):
     """The default exponential integrator agrees with diffrax's adaptive Tsit5 (rtol 1e-8)."""
-    # the exponential ladder meets the default 0.01 N for every member (the short track's
-    # 20 m cant ramp takes 2 substeps at 0.25 m per save interval); none needs the reference
+    # the exponential ladder meets the default 0.01 N for every member (on its first rung at
+    # 0.125 m per save interval); none needs the reference
     assert expo.info["solver"] == "exponential"
     assert sum(expo.info["members_per_level"][:-1]) == 4
     for key, a in adaptive.summary.items():
