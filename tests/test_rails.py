@@ -115,6 +115,22 @@ def test_realisation_variance_is_the_psd_summed_over_its_harmonics():
     assert abs(np.mean(a * g)) < 0.2 * np.sqrt(var_a * var_g)  # independent draws
 
 
+def test_compiled_realisation_is_the_op_by_op_one():
+    """realise compiles a RailSpectrum's realisation (one program per spectrum type and grid)
+    and runs any other object with the two PSD methods op by op: the same samples."""
+    from jaxtrack.model import rails as R
+
+    sp = jt.rail_spectrum("german_low")
+    args = (jax.random.key(5), 800, 0.25, 1.0, 100.0)
+    compiled, eager = R._realised_samples(sp, *args), R._realised_samples_eager(sp, *args)
+    for c, e in zip(compiled, eager, strict=True):
+        assert float(jnp.max(jnp.abs(e))) > 1e-4  # mm-sized rails, not zeros
+        np.testing.assert_allclose(c, e, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(e))))
+    rails = jt.realise_rails(sp, jax.random.key(5), 200.0, 0.25, (1.0, 100.0))  # 800 samples
+    np.testing.assert_array_equal(rails.left, compiled[0])
+    np.testing.assert_array_equal(rails.right, compiled[1])
+
+
 def test_realisation_is_reproducible_and_vmaps_over_keys():
     band = (1.0, 50.0)
     f = jax.jit(jax.vmap(lambda k: jt.realise_rails(_Spectra(), k, 100.0, 0.25, band).left))

@@ -354,14 +354,10 @@ def realise(spectra, key, length_m: float, ds_m: float, band) -> RailIrregularit
                          f"{length_m} m (the longest wavelength the realisation holds)")
     n = int(round(length_m / ds_m))
     n += n % 2
-    # compiled once per spectrum and grid; a duck-typed spectrum that is neither a pytree of
-    # arrays nor hashable (a static argument must be) runs op by op instead
-    samples = _realised_samples
-    if not isinstance(spectra, eqx.Module):
-        try:
-            hash(spectra)
-        except TypeError:
-            samples = _realised_samples_eager
+    # A RailSpectrum (an equinox Module: its arrays traced, the rest static) is compiled once
+    # per spectrum type and grid; any other object with the two methods runs op by op (as a
+    # static argument it would compile again for every new instance, keyed on its identity).
+    samples = _realised_samples if isinstance(spectra, eqx.Module) else _realised_samples_eager
     left, right = samples(spectra, key, n, float(ds_m), lam_min, lam_max)
     return RailIrregularity(0.0, ds_m, left, right, periodic=True)
 
