@@ -124,7 +124,7 @@ def test_compiled_realisation_is_the_op_by_op_one():
     args = (jax.random.key(5), 800, 0.25, 1.0, 100.0)
     compiled, eager = R._realised_samples(sp, *args), R._realised_samples_eager(sp, *args)
     for c, e in zip(compiled, eager, strict=True):
-        assert float(jnp.max(jnp.abs(e))) > 1e-4  # mm-sized rails, not zeros
+        assert float(jnp.max(jnp.abs(e))) > 1e-4  # over 0.1 mm somewhere: not zeros
         np.testing.assert_allclose(c, e, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(e))))
     rails = jt.realise_rails(sp, jax.random.key(5), 200.0, 0.25, (1.0, 100.0))  # 800 samples
     np.testing.assert_array_equal(rails.left, compiled[0])

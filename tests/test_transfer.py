@@ -46,7 +46,9 @@ def _outputs_and_field(y, m):
 
 def _reference(y, u, k, th):
     """Named outputs of the nonlinear model at one instant, from the public API."""
-    m = Model(VEH, jt.ConstantTrack(k, th), jnp.asarray(V), 0.0, OpenLoop(jnp.asarray(u)))
+    # arrays, not Python floats: a float leaf would be static to the jit, one program per value
+    m = Model(VEH, jt.ConstantTrack(jnp.asarray(k, float), jnp.asarray(th, float)),
+              jnp.asarray(V), 0.0, OpenLoop(jnp.asarray(u)))
     (L, a), dy = _outputs_and_field(y, m)
     return {
         "lat_accel_body_m_s2": a,

@@ -68,7 +68,7 @@ def _bspline_eval(c, u):
 @functools.partial(jax.jit, static_argnames="periodic")
 def _offsets(left_coef, right_coef, s_start, ds, s, periodic):
     """``(left, right)`` at stations ``s`` of the splines with these coefficients (one compiled
-    program per shape: an eager call would otherwise compile each of its ~20 operations)."""
+    program per shape: an eager call would otherwise compile each of its operations alone)."""
     u = (s - s_start) / ds
     if periodic:
         u = jnp.mod(u, left_coef.shape[0] - 2 * _PAD_PERIODIC) + _PAD_PERIODIC
